@@ -1,1 +1,20 @@
+//! tin-refine engine: conforming Delaunay triangulation by ETCM with exact predicates.
+//!
+//! Pure Rust, no Python, no GDAL: every function here is a function of plain arrays.
+//! See `ARCHITECTURE.md` at the repository root for how the modules depend on each other.
+pub mod conform;
+pub mod error;
+pub mod etcm;
+pub mod hash;
+pub mod input;
+pub mod insert;
+pub mod mesh;
+pub mod noding;
+pub mod order;
 pub mod predicates;
+pub mod triangulate;
+pub mod validate;
+
+pub use conform::{conforming_delaunay, delaunay, Conformed, Options, Stats};
+pub use error::Error;
+pub use etcm::Method;

@@ -66,7 +66,10 @@ mod test {
     fn incircle_exact_near_utm() {
         let o = [500_000.0, 5_000_000.0];
         let p = |x: f64, y: f64| [o[0] + x * 0.001, o[1] + y * 0.001];
-        assert_eq!(incircle(p(0.0, 0.0), p(1.0, 0.0), p(1.0, 1.0), p(0.0, 1.0)), 0.0);
+        assert_eq!(
+            incircle(p(0.0, 0.0), p(1.0, 0.0), p(1.0, 1.0), p(0.0, 1.0)),
+            0.0
+        );
         assert!(incircle(p(0.0, 0.0), p(1.0, 0.0), p(1.0, 1.0), p(0.5, 0.5)) > 0.0);
     }
 }

@@ -1,0 +1,133 @@
+//! The whole pipeline from points and segments to a conforming Delaunay mesh:
+//! check input → merge duplicates → node crossings → Delaunay → refine → flat output.
+
+use crate::error::Error;
+use crate::etcm::{BudgetExceeded, Method, RefineStats, Refiner};
+use crate::input::{check_input, duplicate_of};
+use crate::noding::node_segments;
+use crate::triangulate::Triangulation;
+
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub method: Method,
+    /// Most Steiner points refinement may add; `None` picks a generous default.
+    pub max_steiner: Option<usize>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            method: Method::Etcm,
+            max_steiner: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Stats {
+    pub duplicates_merged: usize,
+    pub crossings_noded: usize,
+    pub noding_unresolved: usize,
+    pub zero_length_dropped: usize,
+    pub duplicate_segments_dropped: usize,
+    pub flips: u64,
+    pub refine: RefineStats,
+}
+
+/// A conforming Delaunay mesh. Vertex rows: the `n_input` input points (bit-identical,
+/// duplicates included but unused), then the crossing vertices made by noding, then the
+/// Steiner points in the order they were added.
+#[derive(Debug, Clone)]
+pub struct Conformed {
+    pub vertices: Vec<[f64; 2]>,
+    /// Counter-clockwise triangles.
+    pub triangles: Vec<[u32; 3]>,
+    /// Mesh edges lying on input segments, each [lower id, higher id], sorted.
+    pub constraint_edges: Vec<[u32; 2]>,
+    /// Input segment of each constraint edge.
+    pub constraint_edge_segment: Vec<u32>,
+    /// Input segment that each added vertex (row `n_input + k`) lies on.
+    pub added_vertex_segment: Vec<u32>,
+    pub n_input: usize,
+    pub n_crossing_vertices: usize,
+    pub duplicate_of: Vec<u32>,
+    pub stats: Stats,
+    /// Set when refinement stopped at the Steiner budget; the mesh is then Delaunay but
+    /// not every segment is embedded.
+    pub budget_exceeded: Option<BudgetExceeded>,
+}
+
+impl Conformed {
+    pub fn n_steiner(&self) -> usize {
+        self.stats.refine.steiner_points
+    }
+}
+
+/// Default budget: far above what any method needs on sane input (ETCM adds well under
+/// one point per input point), low enough that a runaway ends in seconds.
+fn default_budget(n_points: usize, n_segments: usize) -> usize {
+    10 * (n_points + n_segments) + 100_000
+}
+
+/// Conforming Delaunay triangulation of `points` with every segment embedded as a chain
+/// of edges. Segments are pairs of indices into `points`.
+pub fn conforming_delaunay(
+    points: &[[f64; 2]],
+    segments: &[[i64; 2]],
+    options: &Options,
+) -> Result<Conformed, Error> {
+    check_input(points, segments)?;
+    let dup = duplicate_of(points);
+    let mapped: Vec<[u32; 2]> = segments
+        .iter()
+        .map(|s| [dup[s[0] as usize], dup[s[1] as usize]])
+        .collect();
+    let noded = node_segments(points, &mapped);
+    let mut ids: Vec<u32> = (0..points.len() as u32)
+        .filter(|&i| dup[i as usize] == i)
+        .collect();
+    ids.extend(points.len() as u32..noded.points.len() as u32);
+    let mut tri = Triangulation::new(noded.points.clone(), &ids)?;
+    let budget = options
+        .max_steiner
+        .unwrap_or_else(|| default_budget(points.len(), segments.len()));
+    let mut refiner = Refiner::new(&mut tri, &noded.segments, options.method, budget);
+    let budget_exceeded = refiner.run().err().map(|mut b| {
+        b.piece.segment = noded.parent[b.piece.segment as usize];
+        b
+    });
+    let edges = refiner.constraint_edges();
+    let refine_stats = refiner.stats.clone();
+    let steiner_segment = std::mem::take(&mut refiner.steiner_segment);
+    let mut added_vertex_segment: Vec<u32> = noded.vertex_parents.iter().map(|p| p[0]).collect();
+    added_vertex_segment.extend(steiner_segment.iter().map(|&s| noded.parent[s as usize]));
+    let stats = Stats {
+        duplicates_merged: points.len() - (ids.len() - (noded.points.len() - points.len())),
+        crossings_noded: noded.crossings,
+        noding_unresolved: noded.unresolved,
+        zero_length_dropped: noded.zero_length,
+        duplicate_segments_dropped: noded.duplicate_segments,
+        flips: tri.inserter.flips,
+        refine: refine_stats,
+    };
+    Ok(Conformed {
+        triangles: tri.mesh.real_triangles().collect(),
+        vertices: tri.mesh.coords,
+        constraint_edge_segment: edges
+            .iter()
+            .map(|&(_, s)| noded.parent[s as usize])
+            .collect(),
+        constraint_edges: edges.into_iter().map(|(e, _)| e).collect(),
+        added_vertex_segment,
+        n_input: points.len(),
+        n_crossing_vertices: noded.points.len() - points.len(),
+        duplicate_of: dup,
+        stats,
+        budget_exceeded,
+    })
+}
+
+/// Plain Delaunay triangulation (no segments).
+pub fn delaunay(points: &[[f64; 2]]) -> Result<Conformed, Error> {
+    conforming_delaunay(points, &[], &Options::default())
+}

@@ -1,0 +1,565 @@
+//! Conforming refinement: make every constraint segment a chain of Delaunay edges by
+//! inserting Steiner points on it, keeping the whole mesh Delaunay.
+//!
+//! Terminology (Tian, Xu & Li 2009, restated in DESIGN.md §2):
+//!
+//! ```text
+//!        x                       A *piece* [a, b] is a constraint segment or part of one.
+//!       /|\        Cir(△h)      The *endpoint triangle* △h = (a, x, y) has corner a and
+//!      / | \                    the opposite edge x–y crossed by the piece.
+//!     a--+--Q1-------b          Its circumcircle (empty: the mesh is Delaunay) meets the
+//!      \ | /                    piece again at Q1, |a Q1| = t1 = 2 d·(c − a).
+//!       \|/                     Any point strictly inside Cir(△h) and on the piece makes
+//!        y                      [a, point] a Delaunay edge: the circle through both that
+//!                               is tangent to Cir(△h) at a lies inside it, so it is empty.
+//! ```
+//!
+//! Steps of the driver loop (`Refiner::run`):
+//! 1. pop a piece; if it is an edge, mark it finished;
+//! 2. if a vertex lies exactly on it next to an end, split it there;
+//! 3. otherwise cut it by the method's rule (`etcm`, `sapidis` or `bisect`);
+//! 4. every finished edge that an insertion flips away goes back on the stack.
+
+use crate::hash::{IntMap, IntSet};
+use crate::insert::{locate, Location};
+use crate::mesh::{edge_key, next_halfedge, Mesh, EMPTY, GHOST};
+use crate::order::hilbert_keys;
+use crate::predicates::{incircle, orient2d};
+use crate::triangulate::Triangulation;
+
+/// How pieces that are not yet edges are cut.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// ETCM: cut from the end whose endpoint circle reaches further; once the two
+    /// circles overlap, cut at the middle of their overlap.
+    Etcm,
+    /// Reimplementation from the paper's description of Sapidis & Perucchio (1991): cut
+    /// only from the head end, at the endpoint circle. It can chase between close
+    /// segments without end; the Steiner budget stops it.
+    Sapidis,
+    /// Midpoint bisection of every piece that is not an edge (the rule CGAL's
+    /// `make_conforming_Delaunay_2` applies), with the same re-queueing.
+    Bisect,
+}
+
+/// A constraint segment, or part of one, still to embed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Piece {
+    pub a: u32,
+    pub b: u32,
+    /// Index of the constraint segment it belongs to.
+    pub segment: u32,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RefineStats {
+    pub steiner_points: usize,
+    pub pieces_processed: usize,
+    /// Finished edges flipped away by a later insertion and queued again.
+    pub segments_requeued: usize,
+    /// Pieces split at an existing vertex lying exactly on them.
+    pub split_at_vertices: usize,
+    /// ETCM midpoint steps (the two endpoint circles overlapped).
+    pub overlap_cuts: usize,
+    /// Cuts whose guaranteed sub-edge was missing afterwards (should stay 0).
+    pub guarantee_misses: usize,
+    /// Cuts that fell back to the plain midpoint because no point was strictly inside.
+    pub fallback_midpoints: usize,
+}
+
+/// What stopped a refinement before every piece was embedded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BudgetExceeded {
+    pub max_steiner: usize,
+    pub piece: Piece,
+    pub pieces_left: usize,
+}
+
+pub struct Refiner<'t> {
+    tri: &'t mut Triangulation,
+    method: Method,
+    max_steiner: usize,
+    finished: IntMap<u64, u32>,
+    remain: Vec<Piece>,
+    /// Per segment: its end where it meets another segment at a small angle, or `EMPTY`
+    /// (see `snapped_cut`).
+    segment_apex: Vec<u32>,
+    /// Per segment: a finished piece of it was flipped away by another insertion.
+    contested: Vec<bool>,
+    /// Constraint segment of each vertex added by refinement, in order of addition.
+    pub steiner_segment: Vec<u32>,
+    pub stats: RefineStats,
+}
+
+/// Where a piece leaves its end vertex.
+enum Start {
+    /// The piece is already an edge.
+    Edge,
+    /// A vertex lies exactly on the piece, next to the end.
+    Through(u32),
+    /// The piece enters this (endpoint) triangle.
+    Crossing(u32),
+}
+
+impl<'t> Refiner<'t> {
+    /// `segments` are [a, b] vertex pairs of `tri`, already noded (no two cross).
+    pub fn new(
+        tri: &'t mut Triangulation,
+        segments: &[[u32; 2]],
+        method: Method,
+        max_steiner: usize,
+    ) -> Self {
+        let remain = canonical_pieces(&tri.mesh, segments);
+        let apexes = small_angle_apexes(&tri.mesh, segments);
+        let segment_apex = segments
+            .iter()
+            .map(|&[a, b]| match (apexes.contains(&a), apexes.contains(&b)) {
+                (true, _) => a.min(if apexes.contains(&b) { b } else { a }),
+                (false, true) => b,
+                (false, false) => EMPTY,
+            })
+            .collect();
+        tri.inserter.record_removed = true;
+        Refiner {
+            tri,
+            method,
+            max_steiner,
+            finished: IntMap::default(),
+            remain,
+            segment_apex,
+            contested: vec![false; segments.len()],
+            steiner_segment: Vec::new(),
+            stats: RefineStats::default(),
+        }
+    }
+
+    /// Runs to completion, or until the Steiner budget is spent.
+    pub fn run(&mut self) -> Result<(), BudgetExceeded> {
+        while let Some(piece) = self.remain.pop() {
+            if self.stats.steiner_points >= self.max_steiner {
+                return Err(BudgetExceeded {
+                    max_steiner: self.max_steiner,
+                    piece,
+                    pieces_left: self.remain.len() + 1,
+                });
+            }
+            self.stats.pieces_processed += 1;
+            self.step(piece);
+        }
+        Ok(())
+    }
+
+    /// Finished edges as (vertex pair, segment), sorted by vertex pair.
+    pub fn constraint_edges(&self) -> Vec<([u32; 2], u32)> {
+        let mut edges: Vec<([u32; 2], u32)> = self
+            .finished
+            .iter()
+            .map(|(&k, &s)| ([(k >> 32) as u32, k as u32], s))
+            .collect();
+        edges.sort_unstable();
+        edges
+    }
+
+    fn step(&mut self, piece: Piece) {
+        let Piece { a, b, segment } = piece;
+        let head = match start_of(&self.tri.mesh, a, b) {
+            Start::Edge => return self.mark(a, b, segment),
+            Start::Through(x) => return self.split_at_vertex(piece, x),
+            Start::Crossing(t) => t,
+        };
+        let tail = match start_of(&self.tri.mesh, b, a) {
+            Start::Edge => return self.mark(a, b, segment),
+            Start::Through(x) => return self.split_at_vertex(piece, x),
+            Start::Crossing(t) => t,
+        };
+        match self.method {
+            Method::Etcm => self.cut_etcm(piece, head, tail),
+            Method::Sapidis => self.cut_sapidis(piece, head),
+            Method::Bisect => self.cut_midpoint(piece, head),
+        }
+    }
+
+    fn split_at_vertex(&mut self, piece: Piece, x: u32) {
+        self.stats.split_at_vertices += 1;
+        self.push(x, piece.b, piece.segment);
+        self.push(piece.a, x, piece.segment);
+    }
+
+    /// ETCM's rule (DESIGN.md §2, steps 4–5).
+    fn cut_etcm(&mut self, piece: Piece, head: u32, tail: u32) {
+        let Piece { a, b, segment } = piece;
+        let (pa, pb) = (self.point(a), self.point(b));
+        let length = distance(pa, pb);
+        let forward = scale(sub(pb, pa), 1.0 / length);
+        let t1 = chord_length(&self.tri.mesh, head, a, forward);
+        let t2 = chord_length(&self.tri.mesh, tail, b, scale(forward, -1.0));
+        if t1 + t2 < length {
+            if t1 >= t2 {
+                let t1 = self.snapped_cut(piece, 0.0, t1, true, true).unwrap_or(t1);
+                let v = self.cut_inside(piece, head, a, forward, t1);
+                self.finish_or_push(a, v, segment);
+                self.push(v, b, segment);
+            } else {
+                let t2 = self
+                    .snapped_cut(piece, length - t2, length, false, true)
+                    .map_or(t2, |t| length - t);
+                let v = self.cut_inside(piece, tail, b, scale(forward, -1.0), t2);
+                self.finish_or_push(v, b, segment);
+                self.push(a, v, segment);
+            }
+            return;
+        }
+        self.stats.overlap_cuts += 1;
+        let (lo, hi) = (length - t2, t1);
+        let middle = self
+            .snapped_cut(piece, lo, hi, true, false)
+            .unwrap_or(0.5 * (lo + hi));
+        let p = add(pa, scale(forward, middle));
+        let inside_both = self.strictly_inside(head, p) && self.strictly_inside(tail, p);
+        if !inside_both {
+            return self.cut_midpoint(piece, head);
+        }
+        let v = self.insert_steiner(p, head, segment);
+        self.finish_or_push(a, v, segment);
+        self.finish_or_push(v, b, segment);
+    }
+
+    /// Where in the open interval (lo, hi) of distances from `a` to cut a piece whose
+    /// segment crowds others; `None` for the rest, which ETCM cuts exactly.
+    ///
+    /// Crowded segments are those meeting another at a small-angle apex, and those whose
+    /// finished pieces a neighbour's cut has already destroyed (close, nearly parallel
+    /// breaklines). Their cuts are snapped to dyadic values (multiples of a power of two)
+    /// of one coordinate shared by the neighbours: the distance from the apex, or else the
+    /// dominant axis coordinate. Cuts on neighbouring segments then fall on the same
+    /// circles or lines across them (Ruppert's power-of-two shells, applied along the whole
+    /// segment) and see each other's sub-edges under about 90°, so none blocks another.
+    /// Unaligned cuts instead leave each piece blocked by the neighbour's slightly offset
+    /// points, and the cuts chase each other (towards the apex, or along the lines).
+    /// With `progress` the cut stays in the half of the interval towards `hi` (or `lo`
+    /// when `toward_hi` is false), so it covers at least half of what the circle allows.
+    fn snapped_cut(
+        &self,
+        piece: Piece,
+        lo: f64,
+        hi: f64,
+        toward_hi: bool,
+        progress: bool,
+    ) -> Option<f64> {
+        if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
+            return None;
+        }
+        let (c0, c1) = self.snap_coordinate(piece)?;
+        let (x, y) = (c0 + c1 * lo, c0 + c1 * hi);
+        let (mut alo, mut ahi) = (x.min(y), x.max(y));
+        let width = ahi - alo;
+        if progress {
+            if toward_hi == (c1 > 0.0) {
+                alo += PROGRESS_SHARE * width;
+            } else {
+                ahi -= PROGRESS_SHARE * width;
+            }
+        }
+        let mut grid = power_of_two_below(ahi - alo);
+        for _ in 0..4 {
+            if let Some(r) = coarsest_dyadic_in(alo, ahi, grid) {
+                return Some((r - c0) / c1);
+            }
+            grid *= 0.5;
+        }
+        None
+    }
+
+    /// The shared coordinate c0 + c1·t of the point at distance t from `a` along the piece,
+    /// for a crowded piece.
+    fn snap_coordinate(&self, piece: Piece) -> Option<(f64, f64)> {
+        let (pa, pb) = (self.point(piece.a), self.point(piece.b));
+        let apex = self.segment_apex[piece.segment as usize];
+        if apex != EMPTY {
+            let pc = self.point(apex);
+            let (da, db) = (distance(pc, pa), distance(pc, pb));
+            return Some((da, if db >= da { 1.0 } else { -1.0 }));
+        }
+        if !self.contested[piece.segment as usize] {
+            return None;
+        }
+        let d = sub(pb, pa);
+        let axis = usize::from(d[1].abs() > d[0].abs());
+        Some((pa[axis], d[axis] / distance(pa, pb)))
+    }
+
+    /// Sapidis-style: always from the head end.
+    fn cut_sapidis(&mut self, piece: Piece, head: u32) {
+        let Piece { a, b, segment } = piece;
+        let (pa, pb) = (self.point(a), self.point(b));
+        let length = distance(pa, pb);
+        let forward = scale(sub(pb, pa), 1.0 / length);
+        let t1 = chord_length(&self.tri.mesh, head, a, forward);
+        if t1 >= length {
+            return self.cut_midpoint(piece, head);
+        }
+        let v = self.cut_inside(piece, head, a, forward, t1);
+        self.finish_or_push(a, v, segment);
+        self.push(v, b, segment);
+    }
+
+    /// Inserts the midpoint of the piece and queues both halves.
+    fn cut_midpoint(&mut self, piece: Piece, hint: u32) {
+        let Piece { a, b, segment } = piece;
+        let (pa, pb) = (self.point(a), self.point(b));
+        let p = add(pa, scale(sub(pb, pa), 0.5));
+        let v = self.insert_steiner(p, hint, segment);
+        self.push(v, b, segment);
+        self.push(a, v, segment);
+    }
+
+    /// Inserts a point on the piece at distance `t` from `end` along `dir`, pulled towards
+    /// `end` until the exact incircle test puts it strictly inside the endpoint circle.
+    ///
+    /// Why the pull: Q1 computed in floating point lands on the circle or just outside it
+    /// half of the time, and then [end, Q1] need not become an edge. A pull of a few ulps
+    /// keeps the guarantee at no cost in points.
+    fn cut_inside(
+        &mut self,
+        piece: Piece,
+        endpoint_tri: u32,
+        end: u32,
+        dir: [f64; 2],
+        t: f64,
+    ) -> u32 {
+        let pe = self.point(end);
+        let mut fraction = 1.0 - f64::EPSILON;
+        while fraction > 0.4 {
+            let p = add(pe, scale(dir, t * fraction));
+            if p != pe && self.strictly_inside(endpoint_tri, p) {
+                return self.insert_steiner(p, endpoint_tri, piece.segment);
+            }
+            fraction = 1.0 - (1.0 - fraction) * 4.0;
+        }
+        self.stats.fallback_midpoints += 1;
+        let (pa, pb) = (self.point(piece.a), self.point(piece.b));
+        let p = add(pa, scale(sub(pb, pa), 0.5));
+        self.insert_steiner(p, endpoint_tri, piece.segment)
+    }
+
+    fn strictly_inside(&self, t: u32, p: [f64; 2]) -> bool {
+        let [a, b, c] = self.tri.mesh.corners(t);
+        let m = &self.tri.mesh;
+        incircle(m.point(a), m.point(b), m.point(c), p) > 0.0
+    }
+
+    /// Inserts `p` (or reuses the vertex already there) and re-queues the finished edges
+    /// the insertion flipped away.
+    fn insert_steiner(&mut self, p: [f64; 2], hint: u32, segment: u32) -> u32 {
+        let v = match locate(&self.tri.mesh, hint, p) {
+            Location::OnVertex(w) => w,
+            loc => {
+                let v = self.tri.mesh.coords.len() as u32;
+                self.tri.mesh.coords.push(p);
+                self.tri.mesh.vertex_edge.push(EMPTY);
+                self.tri.inserter.insert_at(&mut self.tri.mesh, v, loc);
+                self.steiner_segment.push(segment);
+                self.stats.steiner_points += 1;
+                v
+            }
+        };
+        self.requeue_removed();
+        v
+    }
+
+    /// Re-queues finished edges that the last insertion removed; their segments count as
+    /// contested from then on.
+    fn requeue_removed(&mut self) {
+        let removed: Vec<[u32; 2]> = self.tri.inserter.removed_edges().collect();
+        for [u, w] in removed {
+            if let Some(segment) = self.finished.remove(&edge_key(u, w)) {
+                self.stats.segments_requeued += 1;
+                self.contested[segment as usize] = true;
+                self.push(u.min(w), u.max(w), segment);
+            }
+        }
+    }
+
+    fn finish_or_push(&mut self, a: u32, b: u32, segment: u32) {
+        if self.tri.mesh.find_edge(a, b).is_some() {
+            self.mark(a, b, segment);
+        } else {
+            self.stats.guarantee_misses += 1;
+            self.push(a, b, segment);
+        }
+    }
+
+    fn mark(&mut self, a: u32, b: u32, segment: u32) {
+        self.finished.entry(edge_key(a, b)).or_insert(segment);
+    }
+
+    fn push(&mut self, a: u32, b: u32, segment: u32) {
+        if a != b {
+            self.remain.push(Piece { a, b, segment });
+        }
+    }
+
+    fn point(&self, v: u32) -> [f64; 2] {
+        self.tri.mesh.point(v)
+    }
+}
+
+/// Pieces for `segments`, each oriented from its lower to its higher vertex id and
+/// ordered along the Hilbert curve of their midpoints, then by ids. Both the orientation
+/// and the order depend only on the set of segments, so swapping endpoints or shuffling
+/// the input gives the same mesh bit for bit. The stack pops from the end, so the order
+/// is reversed.
+fn canonical_pieces(mesh: &Mesh, segments: &[[u32; 2]]) -> Vec<Piece> {
+    let mids: Vec<[f64; 2]> = segments
+        .iter()
+        .map(|&[a, b]| scale(add(mesh.point(a), mesh.point(b)), 0.5))
+        .collect();
+    let ids: Vec<u32> = (0..segments.len() as u32).collect();
+    let keys = hilbert_keys(&mids, &ids);
+    let mut keyed: Vec<(u64, u32, u32, u32)> = segments
+        .iter()
+        .zip(keys)
+        .enumerate()
+        .map(|(i, (&[a, b], k))| (k, a.min(b), a.max(b), i as u32))
+        .collect();
+    keyed.sort_unstable();
+    keyed
+        .into_iter()
+        .rev()
+        .map(|(_, a, b, segment)| Piece { a, b, segment })
+        .collect()
+}
+
+/// The multiple of `grid` strictly inside (lo, hi) with the most trailing zero bits (the
+/// coarsest, which neighbouring segments are most likely to share).
+fn coarsest_dyadic_in(lo: f64, hi: f64, grid: f64) -> Option<f64> {
+    let first = (lo / grid).floor() + 1.0;
+    let last = (hi / grid).ceil() - 1.0;
+    if first > last {
+        return None;
+    }
+    // grid >= width / 2, so at most a few multiples fit.
+    let mut best = first;
+    let mut k = first;
+    while k <= last {
+        if (k as i64).trailing_zeros() > (best as i64).trailing_zeros() {
+            best = k;
+        }
+        k += 1.0;
+    }
+    Some(best * grid)
+}
+
+/// Least share of the endpoint circle's reach a snapped cut keeps.
+const PROGRESS_SHARE: f64 = 0.25;
+
+/// Largest power of two not above `x` (x > 0).
+fn power_of_two_below(x: f64) -> f64 {
+    2f64.powi(x.log2().floor() as i32)
+}
+
+/// Smallest angle between constraint segments below which their shared vertex gets
+/// concentric-shell cuts. 60° is where an equilateral corner stops being safe.
+const APEX_ANGLE: f64 = std::f64::consts::FRAC_PI_3;
+
+/// Vertices where two of `segments` meet at less than `APEX_ANGLE`.
+fn small_angle_apexes(mesh: &Mesh, segments: &[[u32; 2]]) -> IntSet<u32> {
+    let mut directions: IntMap<u32, Vec<f64>> = IntMap::default();
+    for &[a, b] in segments {
+        let (pa, pb) = (mesh.point(a), mesh.point(b));
+        directions
+            .entry(a)
+            .or_default()
+            .push((pb[1] - pa[1]).atan2(pb[0] - pa[0]));
+        directions
+            .entry(b)
+            .or_default()
+            .push((pa[1] - pb[1]).atan2(pa[0] - pb[0]));
+    }
+    let mut apexes = IntSet::default();
+    for (v, mut angles) in directions {
+        if angles.len() < 2 {
+            continue;
+        }
+        angles.sort_unstable_by(f64::total_cmp);
+        let wrap = angles[0] + 2.0 * std::f64::consts::PI - angles[angles.len() - 1];
+        let min_gap = angles.windows(2).map(|w| w[1] - w[0]).fold(wrap, f64::min);
+        if min_gap < APEX_ANGLE {
+            apexes.insert(v);
+        }
+    }
+    apexes
+}
+
+/// How the piece from `a` towards `b` leaves `a`.
+fn start_of(mesh: &Mesh, a: u32, b: u32) -> Start {
+    let (pa, pb) = (mesh.point(a), mesh.point(b));
+    let toward = sub(pb, pa);
+    for e in mesh.outgoing(a) {
+        let x = mesh.dest(e);
+        if x == b {
+            return Start::Edge;
+        }
+        let y = mesh.dest(next_halfedge(e));
+        if x == GHOST || y == GHOST {
+            continue;
+        }
+        let px = mesh.point(x);
+        let ox = orient2d(pa, px, pb);
+        if ox == 0.0 && dot(sub(px, pa), toward) > 0.0 {
+            return Start::Through(x);
+        }
+        if ox > 0.0 && orient2d(pa, mesh.point(y), pb) < 0.0 {
+            return Start::Crossing(e / 3);
+        }
+    }
+    unreachable!("piece {a}→{b} leaves {a} through no triangle")
+}
+
+/// Length of the chord that the piece leaving `end` along unit `dir` cuts from the
+/// circumcircle of triangle t (which has `end` as a corner): 2 d·(c − end), with the
+/// circumcentre c computed relative to `end` for precision at UTM magnitudes.
+fn chord_length(mesh: &Mesh, t: u32, end: u32, dir: [f64; 2]) -> f64 {
+    let pe = mesh.point(end);
+    let corners = mesh.corners(t);
+    let k = corners
+        .iter()
+        .position(|&v| v == end)
+        .expect("end is a corner");
+    let p = sub(mesh.point(corners[(k + 1) % 3]), pe);
+    let q = sub(mesh.point(corners[(k + 2) % 3]), pe);
+    2.0 * dot(dir, circumcentre_from_origin(p, q))
+}
+
+/// Circumcentre of the triangle (0, p, q).
+fn circumcentre_from_origin(p: [f64; 2], q: [f64; 2]) -> [f64; 2] {
+    let d = 2.0 * (p[0] * q[1] - p[1] * q[0]);
+    let (pp, qq) = (dot(p, p), dot(q, q));
+    [(q[1] * pp - p[1] * qq) / d, (p[0] * qq - q[0] * pp) / d]
+}
+
+#[inline]
+fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [a[0] - b[0], a[1] - b[1]]
+}
+
+#[inline]
+fn add(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [a[0] + b[0], a[1] + b[1]]
+}
+
+#[inline]
+fn scale(a: [f64; 2], s: f64) -> [f64; 2] {
+    [a[0] * s, a[1] * s]
+}
+
+#[inline]
+fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+#[inline]
+fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
+    let d = sub(a, b);
+    dot(d, d).sqrt()
+}

@@ -1,0 +1,826 @@
+//! Noding of constraint segments: every pair of segments that properly cross (at one point
+//! interior to both) is split at a new vertex placed at their crossing.
+//!
+//! Only proper crossings are handled here. Shared endpoints, T-junctions and collinear
+//! overlaps are left alone: the triangulation walk later splits a segment at any vertex lying
+//! exactly on it. Crossing vertices are rounded to `f64`, so they lie a few ulps off both
+//! lines and the pieces around them may, in near-degenerate cases, properly cross other pieces
+//! again; detection is repeated on the new pieces for a bounded number of rounds.
+//!
+//! Candidate pairs come from a uniform grid over the segments, so the common case of no
+//! crossing at all costs a few linear passes and a sort.
+
+use crate::predicates::orient2d;
+use crate::validate::{fast_map_with_capacity, FastMap};
+
+/// Detection/splitting rounds before giving up on rounding-induced crossings.
+const MAX_ROUNDS: usize = 16;
+
+/// Marks "not yet seen" in the per-round pair stamps.
+const UNSEEN: u32 = u32::MAX;
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct NodingResult {
+    /// The input points followed by the new crossing vertices (input rows bit-identical).
+    pub points: Vec<[f64; 2]>,
+    /// Noded segments: no two cross in their interiors. Each is `[a, b]` with `a < b`, no
+    /// zero-length, no duplicates, sorted.
+    pub segments: Vec<[u32; 2]>,
+    /// For each noded segment, the input segment it came from (the lowest input index when
+    /// several input segments give the same piece).
+    pub parent: Vec<u32>,
+    /// For each new vertex (index `>= points_in.len()`), the two input segments whose crossing
+    /// made it (lower index first).
+    pub vertex_parents: Vec<[u32; 2]>,
+    /// Crossing vertices created.
+    pub crossings: usize,
+    /// Input segments dropped because both ends are the same index.
+    pub zero_length: usize,
+    /// Input segments dropped because the same pair was already given (either orientation).
+    pub duplicate_segments: usize,
+    /// Proper crossings still present after the last round (0 unless rounding kept creating
+    /// new crossings for `MAX_ROUNDS` rounds).
+    pub unresolved: usize,
+}
+
+/// Splits properly crossing segments at their crossing; see [`NodingResult`].
+///
+/// `segments` index into `points`; indices must be valid and duplicate points merged (no two
+/// distinct indices used by segments at the same position).
+pub fn node_segments(points: &[[f64; 2]], segments: &[[u32; 2]]) -> NodingResult {
+    let mut out = NodingResult {
+        points: points.to_vec(),
+        ..Default::default()
+    };
+    let mut pieces = input_pieces(segments, &mut out);
+    let mut vertex_at: Option<PointIndex> = None;
+    for round in 0..=MAX_ROUNDS {
+        let crossings = find_proper_crossings(&out.points, &pieces);
+        if crossings.is_empty() {
+            break;
+        }
+        if round == MAX_ROUNDS {
+            out.unresolved = crossings.len();
+            break;
+        }
+        // Built on the first crossing only: the crossing-free common case never pays for it.
+        let index = vertex_at.get_or_insert_with(|| PointIndex::new(&out.points));
+        pieces = split_at_crossings(&mut out, index, &pieces, &crossings);
+    }
+    out.crossings = out.vertex_parents.len();
+    out.segments = pieces.iter().map(|p| [p.a, p.b]).collect();
+    out.parent = pieces.iter().map(|p| p.parent).collect();
+    out
+}
+
+/// A piece of an input segment; `a < b` always, so a piece does not depend on the
+/// orientation the segment was given in.
+#[derive(Debug, Clone, Copy)]
+struct Piece {
+    a: u32,
+    b: u32,
+    parent: u32,
+    /// Created in the last round: only pairs involving a dirty piece need testing again.
+    dirty: bool,
+}
+
+impl Piece {
+    fn new(u: u32, v: u32, parent: u32, dirty: bool) -> Self {
+        Piece {
+            a: u.min(v),
+            b: u.max(v),
+            parent,
+            dirty,
+        }
+    }
+}
+
+/// The input segments as canonical pieces, sorted, without zero-length or repeated ones.
+fn input_pieces(segments: &[[u32; 2]], out: &mut NodingResult) -> Vec<Piece> {
+    let mut pieces: Vec<Piece> = Vec::with_capacity(segments.len());
+    for (k, &[u, v]) in segments.iter().enumerate() {
+        if u == v {
+            out.zero_length += 1;
+        } else {
+            pieces.push(Piece::new(u, v, k as u32, true));
+        }
+    }
+    let given = pieces.len();
+    sort_and_merge(&mut pieces);
+    out.duplicate_segments = given - pieces.len();
+    pieces
+}
+
+/// Sorts by endpoints and merges equal pieces, keeping the lowest parent. Sorting by
+/// endpoints only (never by input position) is what makes the output independent of the
+/// order the segments were given in.
+fn sort_and_merge(pieces: &mut Vec<Piece>) {
+    pieces.sort_unstable_by_key(|p| (p.a, p.b, p.parent));
+    pieces.dedup_by(|later, kept| {
+        let same = (later.a, later.b) == (kept.a, kept.b);
+        kept.dirty |= same && later.dirty;
+        same
+    });
+}
+
+#[inline]
+fn endpoints(points: &[[f64; 2]], p: &Piece) -> ([f64; 2], [f64; 2]) {
+    (points[p.a as usize], points[p.b as usize])
+}
+
+/// Do the open segments `pq` and `rs` cross at a single point interior to both? Exact:
+/// each segment's endpoints must be strictly on opposite sides of the other's line.
+fn properly_cross(p: [f64; 2], q: [f64; 2], r: [f64; 2], s: [f64; 2]) -> bool {
+    let opposite = |x: f64, y: f64| (x > 0.0 && y < 0.0) || (x < 0.0 && y > 0.0);
+    opposite(orient2d(p, q, r), orient2d(p, q, s)) && opposite(orient2d(r, s, p), orient2d(r, s, q))
+}
+
+/// Cheap rejection before the predicates; exact, since it only compares coordinates.
+#[inline]
+fn boxes_overlap(p: [f64; 2], q: [f64; 2], r: [f64; 2], s: [f64; 2]) -> bool {
+    (0..2).all(|k| p[k].min(q[k]) <= r[k].max(s[k]) && r[k].min(s[k]) <= p[k].max(q[k]))
+}
+
+/// The crossing of two properly crossing segments, rounded to `f64`.
+///
+/// Interpolates along the shorter segment from its own first endpoint (a local frame, so UTM
+/// magnitudes cost no precision), at the ratio of its endpoints' orientations relative to the
+/// other segment. Those come from the adaptive predicate and are accurate even when the
+/// crossing is close to an endpoint; the sizeable error left is the final rounding.
+fn crossing_point(p: [f64; 2], q: [f64; 2], r: [f64; 2], s: [f64; 2]) -> [f64; 2] {
+    let len2 = |u: [f64; 2], v: [f64; 2]| (v[0] - u[0]).powi(2) + (v[1] - u[1]).powi(2);
+    let ((p, q), (r, s)) = if len2(p, q) <= len2(r, s) {
+        ((p, q), (r, s))
+    } else {
+        ((r, s), (p, q))
+    };
+    let (op, oq) = (orient2d(r, s, p), orient2d(r, s, q));
+    let t = (op / (op - oq)).clamp(0.0, 1.0);
+    [p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])]
+}
+
+/// Both endpoints of every piece, copied once per round: detection reads them in grid
+/// order, and a compact array is far kinder to the cache than the whole point table.
+type Ends = [[f64; 2]; 2];
+
+/// All pairs `(i, j)`, `i < j`, of pieces that properly cross and of which at least one is
+/// dirty, sorted. Each pair is tested once: `seen_by[j] == i` while piece `i` scans its cells.
+fn find_proper_crossings(points: &[[f64; 2]], pieces: &[Piece]) -> Vec<(u32, u32)> {
+    let mut crossings = Vec::new();
+    if pieces.len() < 2 {
+        return crossings;
+    }
+    let ends: Vec<Ends> = pieces
+        .iter()
+        .map(|p| [points[p.a as usize], points[p.b as usize]])
+        .collect();
+    let grid = SegmentGrid::build(&ends);
+    let mut seen_by = vec![UNSEEN; pieces.len()];
+    for i in (0..pieces.len()).filter(|&i| pieces[i].dirty) {
+        let [p, q] = ends[i];
+        grid.for_each_cell(p, q, |cell| {
+            for &j in grid.members(cell) {
+                let j = j as usize;
+                // Dirty-dirty pairs are taken from the lower index only.
+                let fresh = j != i && seen_by[j] != i as u32;
+                if !fresh || (pieces[j].dirty && j < i) {
+                    continue;
+                }
+                seen_by[j] = i as u32;
+                let [r, s] = ends[j];
+                if boxes_overlap(p, q, r, s) && properly_cross(p, q, r, s) {
+                    crossings.push((i.min(j) as u32, i.max(j) as u32));
+                }
+            }
+        });
+    }
+    crossings.sort_unstable();
+    crossings
+}
+
+/// Exact position -> lowest point index there, so a rounded crossing that lands on an
+/// existing point (or on an earlier crossing vertex) reuses it.
+struct PointIndex {
+    at: FastMap<(u64, u64), u32>,
+}
+
+/// Position key; adding 0.0 folds -0.0 into 0.0, which compares equal.
+#[inline]
+fn position_key(p: [f64; 2]) -> (u64, u64) {
+    ((p[0] + 0.0).to_bits(), (p[1] + 0.0).to_bits())
+}
+
+impl PointIndex {
+    fn new(points: &[[f64; 2]]) -> Self {
+        let mut at = fast_map_with_capacity(points.len());
+        for (i, &p) in points.iter().enumerate() {
+            at.entry(position_key(p)).or_insert(i as u32);
+        }
+        PointIndex { at }
+    }
+
+    /// The vertex at `x`, appended to `out.points` if there is none yet.
+    fn vertex_at(&mut self, x: [f64; 2], parents: [u32; 2], out: &mut NodingResult) -> u32 {
+        let next = out.points.len() as u32;
+        let v = *self.at.entry(position_key(x)).or_insert(next);
+        if v == next {
+            out.points.push(x);
+            out.vertex_parents
+                .push([parents[0].min(parents[1]), parents[0].max(parents[1])]);
+        }
+        v
+    }
+}
+
+/// Where a vertex cuts a piece: sorted by piece, then by position along it.
+#[derive(Clone, Copy)]
+struct Cut {
+    piece: u32,
+    along: f64,
+    vertex: u32,
+}
+
+/// Position of `x` along piece `a -> b`, relative to `a` (local frame); monotone in the
+/// parameter, which is all the chain order needs.
+fn along(points: &[[f64; 2]], piece: &Piece, x: [f64; 2]) -> f64 {
+    let (a, b) = endpoints(points, piece);
+    (x[0] - a[0]) * (b[0] - a[0]) + (x[1] - a[1]) * (b[1] - a[1])
+}
+
+/// Places a vertex at every crossing and splits each crossed piece into a chain; the new
+/// pieces are dirty, the untouched ones clean. Crossings are visited in sorted order so
+/// vertex numbering is deterministic.
+fn split_at_crossings(
+    out: &mut NodingResult,
+    index: &mut PointIndex,
+    pieces: &[Piece],
+    crossings: &[(u32, u32)],
+) -> Vec<Piece> {
+    let mut cuts = Vec::with_capacity(2 * crossings.len());
+    for &(i, j) in crossings {
+        let (pi, pj) = (&pieces[i as usize], &pieces[j as usize]);
+        let ((p, q), (r, s)) = (endpoints(&out.points, pi), endpoints(&out.points, pj));
+        let x = crossing_point(p, q, r, s);
+        let vertex = index.vertex_at(x, [pi.parent, pj.parent], out);
+        for (k, piece) in [(i, pi), (j, pj)] {
+            let along = along(&out.points, piece, x);
+            cuts.push(Cut {
+                piece: k,
+                along,
+                vertex,
+            });
+        }
+    }
+    cuts.sort_unstable_by(|c, d| {
+        (c.piece.cmp(&d.piece))
+            .then(c.along.total_cmp(&d.along))
+            .then(c.vertex.cmp(&d.vertex))
+    });
+    let mut next = Vec::with_capacity(pieces.len() + cuts.len());
+    let mut rest = &cuts[..];
+    for (k, piece) in pieces.iter().enumerate() {
+        let n = rest.iter().take_while(|c| c.piece == k as u32).count();
+        let (mine, later) = rest.split_at(n);
+        rest = later;
+        if mine.is_empty() {
+            next.push(Piece {
+                dirty: false,
+                ..*piece
+            });
+        } else {
+            push_chain(piece, mine, &mut next);
+        }
+    }
+    sort_and_merge(&mut next);
+    next
+}
+
+/// Emits `a -> cut vertices -> b` as pieces. A rounded crossing can land exactly on an
+/// endpoint of the piece (or repeat a vertex): those cuts would make zero-length pieces.
+fn push_chain(piece: &Piece, cuts: &[Cut], next: &mut Vec<Piece>) {
+    let mut from = piece.a;
+    for v in cuts.iter().map(|c| c.vertex) {
+        if v != from && v != piece.a && v != piece.b {
+            next.push(Piece::new(from, v, piece.parent, true));
+            from = v;
+        }
+    }
+    next.push(Piece::new(from, piece.b, piece.parent, true));
+}
+
+/// A uniform grid of square cells over the pieces, each piece registered in the cells it
+/// passes through (not its whole bounding box, so a long diagonal costs cells in proportion
+/// to its length). Two segments that cross share the cell of the crossing.
+struct SegmentGrid {
+    origin: [f64; 2],
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    /// Slack on every cell range, larger than the rounding of the cell computations, so
+    /// registration is conservative.
+    pad: f64,
+    start: Vec<u32>,
+    members: Vec<u32>,
+}
+
+impl SegmentGrid {
+    fn build(ends: &[Ends]) -> Self {
+        let mut grid = Self::layout(ends);
+        let n_cells = grid.nx * grid.ny;
+        let mut start = vec![0u32; n_cells + 1];
+        for &[p, q] in ends {
+            grid.for_each_cell(p, q, |c| start[c + 1] += 1);
+        }
+        for c in 0..n_cells {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut members = vec![0u32; start[n_cells] as usize];
+        for (k, &[p, q]) in ends.iter().enumerate() {
+            grid.for_each_cell(p, q, |c| {
+                members[fill[c] as usize] = k as u32;
+                fill[c] += 1;
+            });
+        }
+        grid.start = start;
+        grid.members = members;
+        grid
+    }
+
+    /// Cell size from the mean piece length (a typical piece touches a few cells), enlarged
+    /// when that would give far more cells than pieces (a few short segments far apart).
+    fn layout(ends: &[Ends]) -> Self {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        let mut total_length = 0.0;
+        for &[p, q] in ends {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]).min(q[k]);
+                hi[k] = hi[k].max(p[k]).max(q[k]);
+            }
+            total_length += ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
+        }
+        let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
+        let max_cells = (2 * ends.len()).max(16) as f64;
+        let mean = total_length / ends.len() as f64;
+        let mut cell = mean
+            .max((w * h / max_cells).sqrt())
+            .max((w + h) / max_cells);
+        if !(cell.is_finite() && cell > 0.0) {
+            cell = 1.0; // all pieces degenerate; any size works
+        }
+        let magnitude = lo.iter().chain(&hi).fold(0.0f64, |m, c| m.max(c.abs()));
+        SegmentGrid {
+            origin: lo,
+            cell,
+            nx: (w / cell) as usize + 1,
+            ny: (h / cell) as usize + 1,
+            pad: 1e-9 * cell + 64.0 * f64::EPSILON * magnitude,
+            start: Vec::new(),
+            members: Vec::new(),
+        }
+    }
+
+    #[inline]
+    fn members(&self, cell: usize) -> &[u32] {
+        &self.members[self.start[cell] as usize..self.start[cell + 1] as usize]
+    }
+
+    /// Cell index along one axis; monotone in `x`, clamped to the grid. Truncation is floor
+    /// here because negative values (only ever `-pad` below the origin) clamp to 0 anyway.
+    #[inline]
+    fn slot(&self, x: f64, axis: usize, n: usize) -> usize {
+        let s = (x - self.origin[axis]) / self.cell;
+        (s.max(0.0) as usize).min(n - 1)
+    }
+
+    /// Calls `f` for every cell the segment `pq` passes through (padded): column by column,
+    /// the rows spanned by the segment over that column's x-range.
+    fn for_each_cell(&self, p: [f64; 2], q: [f64; 2], mut f: impl FnMut(usize)) {
+        let (p, q) = if p[0] <= q[0] { (p, q) } else { (q, p) };
+        let (y_lo, y_hi) = (p[1].min(q[1]), p[1].max(q[1]));
+        let col_lo = self.slot(p[0] - self.pad, 0, self.nx);
+        let col_hi = self.slot(q[0] + self.pad, 0, self.nx);
+        for col in col_lo..=col_hi {
+            let (mut a, mut b) = (y_lo, y_hi);
+            if col_lo != col_hi && q[0] > p[0] {
+                let left = self.origin[0] + col as f64 * self.cell - self.pad;
+                let right = left + self.cell + 2.0 * self.pad;
+                let y_at =
+                    |x: f64| p[1] + (x.clamp(p[0], q[0]) - p[0]) * (q[1] - p[1]) / (q[0] - p[0]);
+                let (ya, yb) = (y_at(left), y_at(right));
+                a = ya.min(yb).max(y_lo);
+                b = ya.max(yb).min(y_hi);
+            }
+            let row_lo = self.slot(a - self.pad, 1, self.ny);
+            let row_hi = self.slot(b + self.pad, 1, self.ny);
+            for row in row_lo..=row_hi {
+                f(row * self.nx + col);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Proper crossings among `segments`, by testing every pair.
+    fn brute_force_crossings(points: &[[f64; 2]], segments: &[[u32; 2]]) -> usize {
+        let at = |s: [u32; 2]| (points[s[0] as usize], points[s[1] as usize]);
+        let mut n = 0;
+        for (k, &s) in segments.iter().enumerate() {
+            for &t in &segments[k + 1..] {
+                let ((p, q), (r, s)) = (at(s), at(t));
+                n += usize::from(properly_cross(p, q, r, s));
+            }
+        }
+        n
+    }
+
+    /// The documented shape of a result, plus "no proper crossing left".
+    fn assert_well_formed(points: &[[f64; 2]], r: &NodingResult) {
+        assert_eq!(r.points.len(), points.len() + r.crossings);
+        let same_bits = |p: &[f64; 2], q: &[f64; 2]| p.map(f64::to_bits) == q.map(f64::to_bits);
+        assert!(points.iter().zip(&r.points).all(|(p, q)| same_bits(p, q)));
+        assert!(r.segments.iter().all(|s| s[0] < s[1]));
+        assert!(
+            r.segments.windows(2).all(|w| w[0] < w[1]),
+            "sorted, no duplicates"
+        );
+        assert_eq!(r.parent.len(), r.segments.len());
+        assert_eq!(r.vertex_parents.len(), r.crossings);
+        assert!(r.vertex_parents.iter().all(|p| p[0] <= p[1]));
+        assert_eq!(r.unresolved, 0);
+        assert_eq!(brute_force_crossings(&r.points, &r.segments), 0);
+    }
+
+    /// Each noded piece lies on its parent segment, up to the rounding of crossing vertices.
+    fn assert_pieces_on_parents(r: &NodingResult, input: &[[u32; 2]]) {
+        for (s, &parent) in r.segments.iter().zip(&r.parent) {
+            let [i, j] = input[parent as usize];
+            let (p, q) = (r.points[i as usize], r.points[j as usize]);
+            let len = (q[0] - p[0]).hypot(q[1] - p[1]);
+            for &v in s {
+                let x = r.points[v as usize];
+                let off = ((q[0] - p[0]) * (x[1] - p[1]) - (q[1] - p[1]) * (x[0] - p[0])) / len;
+                let scale = p.iter().chain(&q).fold(1.0f64, |m, c| m.max(c.abs()));
+                assert!(
+                    off.abs() <= 1e-9 * scale,
+                    "vertex {v} is {off} off segment {parent}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn two_crossing_segments_make_one_vertex_and_four_pieces() {
+        let points = [[0.0, 0.0], [2.0, 2.0], [0.0, 2.0], [2.0, 0.0]];
+        let r = node_segments(&points, &[[0, 1], [2, 3]]);
+        assert_well_formed(&points, &r);
+        assert_eq!(r.crossings, 1);
+        assert_eq!(r.points[4], [1.0, 1.0]);
+        assert_eq!(r.segments, vec![[0, 4], [1, 4], [2, 4], [3, 4]]);
+        assert_eq!(r.parent, vec![0, 0, 1, 1]);
+        assert_eq!(r.vertex_parents, vec![[0, 1]]);
+    }
+
+    #[test]
+    fn crossing_on_an_existing_point_reuses_it() {
+        let points = [[0.0, 0.0], [2.0, 2.0], [0.0, 2.0], [2.0, 0.0], [1.0, 1.0]];
+        let r = node_segments(&points, &[[0, 1], [2, 3]]);
+        assert_well_formed(&points, &r);
+        assert_eq!(r.crossings, 0);
+        assert_eq!(r.segments, vec![[0, 4], [1, 4], [2, 4], [3, 4]]);
+    }
+
+    #[test]
+    fn touching_t_junctions_and_overlaps_are_left_alone() {
+        let points = [
+            [0.0, 0.0],
+            [4.0, 0.0],
+            [2.0, 0.0],
+            [2.0, 3.0],
+            [1.0, 0.0],
+            [6.0, 0.0],
+            [0.0, 5.0],
+        ];
+        // Shared endpoint (0), T-junction (2 on 0-1), collinear overlap (4-5 over 0-1).
+        let segments = [[0, 1], [2, 3], [4, 5], [0, 6]];
+        let r = node_segments(&points, &segments);
+        assert_well_formed(&points, &r);
+        assert_eq!(r.crossings, 0);
+        assert_eq!(r.segments, vec![[0, 1], [0, 6], [2, 3], [4, 5]]);
+    }
+
+    #[test]
+    fn zero_length_and_repeated_segments_are_dropped() {
+        let points = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
+        let r = node_segments(&points, &[[1, 2], [0, 0], [0, 1], [2, 1], [1, 0], [1, 2]]);
+        assert_eq!((r.zero_length, r.duplicate_segments), (1, 3));
+        assert_eq!(r.segments, vec![[0, 1], [1, 2]]);
+        assert_eq!(r.parent, vec![2, 0], "lowest input index of each pair");
+    }
+
+    /// `n` horizontal and `n` vertical lines through the square [0, n]^2, offset by `o`.
+    fn line_grid(n: usize, o: [f64; 2]) -> (Vec<[f64; 2]>, Vec<[u32; 2]>) {
+        let mut points = Vec::new();
+        let mut segments = Vec::new();
+        for k in 0..n {
+            let c = k as f64 + 0.5;
+            for [p, q] in [[[0.0, c], [n as f64, c]], [[c, 0.0], [c, n as f64]]] {
+                segments.push([points.len() as u32, points.len() as u32 + 1]);
+                points.push([o[0] + p[0], o[1] + p[1]]);
+                points.push([o[0] + q[0], o[1] + q[1]]);
+            }
+        }
+        (points, segments)
+    }
+
+    #[test]
+    fn ten_by_ten_lines_cross_a_hundred_times() {
+        let (points, segments) = line_grid(10, [0.0, 0.0]);
+        let r = node_segments(&points, &segments);
+        assert_well_formed(&points, &r);
+        assert_eq!(r.crossings, 100);
+        assert_eq!(r.segments.len(), 20 * 11);
+        assert_pieces_on_parents(&r, &segments);
+        // Crossings of grid lines at half-integers are exact.
+        let mut made: Vec<[f64; 2]> = r.points[points.len()..].to_vec();
+        made.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+        let expected: Vec<[f64; 2]> = (0..10)
+            .flat_map(|x| (0..10).map(move |y| [x as f64 + 0.5, y as f64 + 0.5]))
+            .collect();
+        assert_eq!(made, expected);
+    }
+
+    #[test]
+    fn utm_sized_crossings_are_accurate() {
+        let o = [512_345.678, 5_123_456.789];
+        let (points, segments) = line_grid(10, o);
+        let r = node_segments(&points, &segments);
+        assert_well_formed(&points, &r);
+        assert_eq!(r.crossings, 100);
+        // A slanted pair at millimetre scale: the crossing is where the lines meet, to the
+        // rounding of the coordinates (about 1e-9 at this magnitude).
+        let mm = 0.001;
+        let points = [
+            [o[0], o[1]],
+            [o[0] + 3.0 * mm, o[1] + 1.0 * mm],
+            [o[0] + 1.0 * mm, o[1] + 2.0 * mm],
+            [o[0] + 2.0 * mm, o[1] - 1.0 * mm],
+        ];
+        let r = node_segments(&points, &[[0, 1], [2, 3]]);
+        assert_well_formed(&points, &r);
+        let x = r.points[4];
+        assert_pieces_on_parents(&r, &[[0, 1], [2, 3]]);
+        // Exact crossing in the local frame: t = 5/10 along 0 -> 1 => (1.5 mm, 0.5 mm).
+        let expected = [o[0] + 1.5 * mm, o[1] + 0.5 * mm];
+        assert!(
+            (x[0] - expected[0]).abs() < 4e-9 && (x[1] - expected[1]).abs() < 4e-9,
+            "{x:?}"
+        );
+    }
+
+    /// `n` lines through nearly the same point, every pair crossing near it.
+    fn star(n: usize, centre: [f64; 2], radius: f64) -> (Vec<[f64; 2]>, Vec<[u32; 2]>) {
+        let mut points = Vec::new();
+        let mut segments = Vec::new();
+        for k in 0..n {
+            let angle = std::f64::consts::PI * (k as f64 + 0.1) / n as f64;
+            let (dx, dy) = (radius * angle.cos(), radius * angle.sin());
+            // Offsetting each line by its own tiny amount makes the crossings distinct.
+            let wobble = 1e-12 * radius * (k as f64);
+            segments.push([points.len() as u32, points.len() as u32 + 1]);
+            points.push([centre[0] - dx + wobble, centre[1] - dy]);
+            points.push([centre[0] + dx + wobble, centre[1] + dy]);
+        }
+        (points, segments)
+    }
+
+    #[test]
+    fn star_of_lines_through_nearly_one_point() {
+        for (centre, radius) in [([0.3, 0.7], 1.0), ([512_345.678, 5_123_456.789], 100.0)] {
+            let (points, segments) = star(40, centre, radius);
+            let r = node_segments(&points, &segments);
+            assert_well_formed(&points, &r);
+            assert!(r.crossings >= 1);
+            assert_pieces_on_parents(&r, &segments);
+        }
+    }
+
+    #[test]
+    fn long_segment_across_many_short_ones() {
+        // 400 short vertical sticks along the diagonal, all crossed by one long diagonal.
+        let mut points = vec![[0.0, 0.0], [400.0, 400.0]];
+        let mut segments = vec![[0, 1]];
+        for k in 0..400 {
+            let x = k as f64 + 0.5;
+            segments.push([points.len() as u32, points.len() as u32 + 1]);
+            points.extend([[x, x - 0.25], [x, x + 0.25]]);
+        }
+        let r = node_segments(&points, &segments);
+        assert_well_formed(&points, &r);
+        assert_eq!(r.crossings, 400);
+        let long: Vec<_> = r.parent.iter().filter(|&&p| p == 0).collect();
+        assert_eq!(long.len(), 401, "the diagonal is split into a chain");
+    }
+
+    /// Deterministic xorshift for test inputs.
+    fn rng(mut seed: u64) -> impl FnMut() -> u64 {
+        move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        }
+    }
+
+    fn permuted(segments: &[[u32; 2]], seed: u64) -> Vec<[u32; 2]> {
+        let mut next = rng(seed);
+        let mut s: Vec<[u32; 2]> = segments.to_vec();
+        for k in (1..s.len()).rev() {
+            s.swap(k, (next() % (k as u64 + 1)) as usize);
+        }
+        s.iter_mut()
+            .filter(|_| next().is_multiple_of(2))
+            .for_each(|e| e.reverse());
+        s
+    }
+
+    #[test]
+    fn shuffled_and_swapped_input_gives_identical_output() {
+        let (points, segments) = star(25, [0.3, 0.7], 1.0);
+        let (mut more_points, more_segments) = line_grid(6, [0.1, 0.2]);
+        let shift = points.len() as u32;
+        let mut all = segments.clone();
+        all.extend(more_segments.iter().map(|s| [s[0] + shift, s[1] + shift]));
+        let mut pts = points.clone();
+        pts.append(&mut more_points);
+        let reference = node_segments(&pts, &all);
+        for seed in 1..6 {
+            let r = node_segments(&pts, &permuted(&all, seed));
+            assert_eq!(r.points, reference.points, "seed {seed}");
+            assert_eq!(r.segments, reference.segments, "seed {seed}");
+            assert_eq!(r.crossings, reference.crossings);
+        }
+    }
+
+    /// Distinct points (by exact position) from raw coordinates.
+    fn distinct(raw: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+        let mut seen = std::collections::HashSet::new();
+        raw.into_iter()
+            .filter(|p| seen.insert(position_key(*p)))
+            .collect()
+    }
+
+    fn random_input(
+        coord: impl Strategy<Value = f64> + Clone,
+    ) -> impl Strategy<Value = (Vec<[f64; 2]>, Vec<[u32; 2]>)> {
+        prop::collection::vec([coord.clone(), coord], 2..40)
+            .prop_map(distinct)
+            .prop_flat_map(|points| {
+                let n = points.len() as u32;
+                let segment = [0..n, 0..n];
+                (Just(points), prop::collection::vec(segment, 1..40))
+            })
+    }
+
+    proptest! {
+        #[test]
+        fn random_segments_are_noded_cleanly((points, segments) in random_input(0.0..1.0f64)) {
+            let r = node_segments(&points, &segments);
+            assert_well_formed(&points, &r);
+            assert_pieces_on_parents(&r, &segments);
+        }
+
+        #[test]
+        fn degenerate_integer_segments_are_noded_cleanly(
+            (points, segments) in random_input((0..6i32).prop_map(|v| 512_000.0 + v as f64))
+        ) {
+            let r = node_segments(&points, &segments);
+            assert_well_formed(&points, &r);
+            assert_pieces_on_parents(&r, &segments);
+        }
+
+        #[test]
+        fn result_ignores_segment_order_and_orientation(
+            (points, segments) in random_input(0.0..1.0f64), seed in 1..u64::MAX
+        ) {
+            let a = node_segments(&points, &segments);
+            let b = node_segments(&points, &permuted(&segments, seed));
+            prop_assert_eq!(a.points, b.points);
+            prop_assert_eq!(a.segments, b.segments);
+        }
+    }
+
+    /// `side x side` jittered grid points at UTM magnitude and `n` distinct grid edges between
+    /// neighbours: nothing crosses, the common case.
+    fn crossing_free(side: usize, n: usize) -> (Vec<[f64; 2]>, Vec<[u32; 2]>) {
+        let mut next = rng(0x9e37_79b9_7f4a_7c15);
+        let mut jitter = || (next() >> 11) as f64 / (1u64 << 53) as f64 * 0.2 - 0.1;
+        let points: Vec<[f64; 2]> = (0..side * side)
+            .map(|k| {
+                [
+                    500_000.0 + (k % side) as f64 + jitter(),
+                    5_000_000.0 + (k / side) as f64 + jitter(),
+                ]
+            })
+            .collect();
+        let mut pick = rng(42);
+        let mut segments: Vec<[u32; 2]> = (0..n)
+            .map(|_| {
+                let k = (pick() % (side * (side - 1)) as u64) as u32;
+                let (x, y) = (k % (side as u32 - 1), k / (side as u32 - 1));
+                let horizontal = [y * side as u32 + x, y * side as u32 + x + 1];
+                let vertical = [x * side as u32 + y, (x + 1) * side as u32 + y];
+                if pick().is_multiple_of(2) {
+                    horizontal
+                } else {
+                    vertical
+                }
+            })
+            .collect();
+        segments.sort_unstable();
+        segments.dedup();
+        (points, segments)
+    }
+
+    #[test]
+    #[ignore = "timing: cargo test --release --lib noding -- --ignored --nocapture"]
+    fn timing_150k_segments_without_crossings() {
+        let (points, mut segments) = crossing_free(1000, 160_000);
+        segments.truncate(150_000);
+        let segments = permuted(&segments, 7);
+        let start = std::time::Instant::now();
+        let r = node_segments(&points, &segments);
+        let elapsed = start.elapsed();
+        println!(
+            "node {} segments among {} points: {elapsed:?}",
+            segments.len(),
+            points.len()
+        );
+        assert_eq!((r.crossings, r.segments.len()), (0, segments.len()));
+        // Where the time goes.
+        let t = std::time::Instant::now();
+        let pieces = input_pieces(&segments, &mut NodingResult::default());
+        let t_pieces = t.elapsed();
+        let ends: Vec<Ends> = pieces
+            .iter()
+            .map(|p| [points[p.a as usize], points[p.b as usize]])
+            .collect();
+        let grid = SegmentGrid::build(&ends);
+        let t_grid = t.elapsed();
+        let cells = (grid.nx * grid.ny, grid.members.len());
+        assert!(find_proper_crossings(&points, &pieces).is_empty());
+        let t_all = t.elapsed();
+        println!("  pieces {t_pieces:?}, +grid {t_grid:?}, pieces+detection {t_all:?}, (cells, entries) {cells:?}");
+    }
+
+    #[test]
+    #[ignore = "timing: cargo test --release --lib noding -- --ignored --nocapture"]
+    fn timing_crossing_grid() {
+        let (points, segments) = line_grid(300, [500_000.0, 5_000_000.0]);
+        let start = std::time::Instant::now();
+        let r = node_segments(&points, &segments);
+        println!("node {}x{} line grid: {:?}", 300, 300, start.elapsed());
+        assert_eq!(r.crossings, 90_000);
+    }
+    #[test]
+    #[ignore = "stress: cargo test --release --lib noding -- --ignored --nocapture"]
+    fn stress_dense_random_and_exact_stars() {
+        let mut next = rng(12345);
+        let mut unit = || (next() >> 11) as f64 / (1u64 << 53) as f64;
+        let o = [512_345.678, 5_123_456.789];
+        let points: Vec<[f64; 2]> = (0..800)
+            .map(|_| [o[0] + 100.0 * unit(), o[1] + 100.0 * unit()])
+            .collect();
+        let segments: Vec<[u32; 2]> = (0..400).map(|k| [2 * k, 2 * k + 1]).collect();
+        let r = node_segments(&points, &segments);
+        println!(
+            "random: {} crossings, {} pieces",
+            r.crossings,
+            r.segments.len()
+        );
+        assert_well_formed(&points, &r);
+        // Lines all through (0.5, 0.5) exactly (endpoints symmetric about it).
+        for n in [50, 200] {
+            let mut points = Vec::new();
+            for k in 0..n {
+                let a = std::f64::consts::PI * (k as f64 + 0.37) / n as f64;
+                let d = [0.25 * a.cos(), 0.25 * a.sin()];
+                points.push([0.5 - d[0], 0.5 - d[1]]);
+                points.push([0.5 + d[0], 0.5 + d[1]]);
+            }
+            let segments: Vec<[u32; 2]> = (0..n as u32).map(|k| [2 * k, 2 * k + 1]).collect();
+            let r = node_segments(&points, &segments);
+            println!(
+                "exact star {n}: {} crossings, {} pieces, unresolved {}",
+                r.crossings,
+                r.segments.len(),
+                r.unresolved
+            );
+            assert_well_formed(&points, &r);
+        }
+    }
+}

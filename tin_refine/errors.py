@@ -1,0 +1,38 @@
+"""Exception hierarchy of tin-refine (pyogrio-style: subclasses of the builtins).
+
+Catch ``ValueError`` for any bad input, ``RuntimeError`` for a computation that could not
+finish; the subclasses let callers tell the cases apart.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class TinRefineError(Exception):
+    """Base of every tin-refine error."""
+
+
+class InputError(TinRefineError, ValueError):
+    """The input arrays are malformed; the message names the offending index."""
+
+
+class SteinerBudgetError(TinRefineError, RuntimeError):
+    """Refinement stopped at the Steiner budget before every segment was embedded.
+
+    ``tin`` holds the partial mesh (Delaunay, but not conforming); ``segment`` is the input
+    segment being embedded when the budget ran out.
+    """
+
+    def __init__(self, message: str, *, tin: Any = None, segment: int | None = None) -> None:
+        super().__init__(message)
+        self.tin = tin
+        self.segment = segment
+
+
+class ValidationError(TinRefineError, RuntimeError):
+    """A mesh failed the exact checks of :func:`tin_refine.validate`."""
+
+    def __init__(self, message: str, *, report: Any = None) -> None:
+        super().__init__(message)
+        self.report = report
