@@ -1,3 +1,5 @@
+//! Hard small cases (fans, close parallel lines) for each method, validated.
+//! `cargo run --release --example etcm_demo`
 use std::time::Instant;
 use tin_engine::{conforming_delaunay, Method, Options};
 
@@ -43,29 +45,6 @@ fn run(name: &str, pts: &[[f64; 2]], segs: &[[i64; 2]]) {
 }
 
 fn main() {
-    let n: usize = std::env::args()
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(10000);
-    let mut r = rng(1);
-    let pts: Vec<[f64; 2]> = (0..n).map(|_| [r() * 1000.0, r() * 1000.0]).collect();
-    // Segments: a few long-ish random chords between far points (may cross: noding stub drops nothing).
-    let mut segs = vec![];
-    for i in 0..(n / 20) {
-        let a = (i * 7919) % n;
-        // nearest-ish partner: pick index whose point is within 30 m
-        let pa = pts[a];
-        if let Some(b) = (0..n).step_by(7).find(|&j| {
-            j != a && {
-                let d = [pts[j][0] - pa[0], pts[j][1] - pa[1]];
-                let l = d[0] * d[0] + d[1] * d[1];
-                l < 900.0 && l > 100.0
-            }
-        }) {
-            segs.push([a as i64, b as i64]);
-        }
-    }
-    run("random", &pts, &segs[..0.max(0)]);
     // Fan
     for deg in [1.0f64, 0.1, 0.01] {
         let mut pts = vec![[0.0, 0.0]];
