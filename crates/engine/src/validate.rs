@@ -505,6 +505,11 @@ impl SegmentProbe {
         }
     }
 
+    /// The tolerance as a parameter step along the segment.
+    fn slack(&self) -> f64 {
+        self.tolerance / self.len2.sqrt()
+    }
+
     /// `(t, distance)` of `w` when it lies on the open segment within the tolerance.
     /// Computed relative to `p` so that UTM-sized coordinates keep their precision.
     fn place(&self, w: [f64; 2]) -> Option<(f64, f64)> {
@@ -524,7 +529,7 @@ struct CoverageSearch {
 
 impl CoverageSearch {
     /// Is there a path `i -> j` of constraint edges whose vertices lie on the segment and
-    /// advance strictly along it? Reachability from a vertex only depends on the vertex (its
+    /// advance along it (up to the tolerance)? Reachability from a vertex only depends on the vertex (its
     /// own parameter), so each vertex is expanded once per segment and the search is linear.
     /// Neighbours closest to the line go first, so fans of nearly parallel segments sharing an
     /// apex find their own chain straight away.
@@ -549,8 +554,13 @@ impl CoverageSearch {
                 if self.visited_by[w as usize] == stamp {
                     continue;
                 }
+                // Rounded Steiner points a few ulps apart (a runaway between close
+                // segments makes such pieces) may step back by up to the tolerance; the
+                // visited stamps still keep the search finite.
                 match probe.place(vtx(vertices, w)) {
-                    Some((tw, distance)) if tw > tu => self.candidates.push((distance, w, tw)),
+                    Some((tw, distance)) if tw > tu - probe.slack() => {
+                        self.candidates.push((distance, w, tw))
+                    }
                     _ => {}
                 }
             }
