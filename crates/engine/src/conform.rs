@@ -23,7 +23,7 @@ impl Default for Options {
     }
 }
 
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Stats {
     pub duplicates_merged: usize,
     pub crossings_noded: usize,
@@ -32,6 +32,17 @@ pub struct Stats {
     pub duplicate_segments_dropped: usize,
     pub flips: u64,
     pub refine: RefineStats,
+    /// Seconds spent in each stage, in pipeline order.
+    pub timings: Timings,
+}
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Timings {
+    pub check_and_merge: f64,
+    pub noding: f64,
+    pub delaunay: f64,
+    pub refine: f64,
+    pub output: f64,
 }
 
 /// A conforming Delaunay mesh. Vertex rows: the `n_input` input points (bit-identical,
@@ -76,31 +87,40 @@ pub fn conforming_delaunay(
     segments: &[[i64; 2]],
     options: &Options,
 ) -> Result<Conformed, Error> {
+    let mut clock = Clock::start();
     check_input(points, segments)?;
     let dup = duplicate_of(points);
     let mapped: Vec<[u32; 2]> = segments
         .iter()
         .map(|s| [dup[s[0] as usize], dup[s[1] as usize]])
         .collect();
+    let check_and_merge = clock.lap();
     let noded = node_segments(points, &mapped);
+    let noding = clock.lap();
     let mut ids: Vec<u32> = (0..points.len() as u32)
         .filter(|&i| dup[i as usize] == i)
         .collect();
     ids.extend(points.len() as u32..noded.points.len() as u32);
     let mut tri = Triangulation::new(noded.points.clone(), &ids)?;
+    let delaunay = clock.lap();
     let budget = options
         .max_steiner
         .unwrap_or_else(|| default_budget(points.len(), segments.len()));
     let mut refiner = Refiner::new(&mut tri, &noded.segments, options.method, budget);
     let budget_exceeded = refiner.run().err().map(|mut b| {
-        b.piece.segment = noded.parent[b.piece.segment as usize];
+        b.piece.segment = noded.parent[refiner.segment_of(b.piece.segment) as usize];
         b
     });
+    let refine = clock.lap();
     let edges = refiner.constraint_edges();
     let refine_stats = refiner.stats.clone();
-    let steiner_segment = std::mem::take(&mut refiner.steiner_segment);
     let mut added_vertex_segment: Vec<u32> = noded.vertex_parents.iter().map(|p| p[0]).collect();
-    added_vertex_segment.extend(steiner_segment.iter().map(|&s| noded.parent[s as usize]));
+    added_vertex_segment.extend(
+        refiner
+            .steiner_unit
+            .iter()
+            .map(|&u| noded.parent[refiner.segment_of(u) as usize]),
+    );
     let stats = Stats {
         duplicates_merged: points.len() - (ids.len() - (noded.points.len() - points.len())),
         crossings_noded: noded.crossings,
@@ -109,8 +129,15 @@ pub fn conforming_delaunay(
         duplicate_segments_dropped: noded.duplicate_segments,
         flips: tri.inserter.flips,
         refine: refine_stats,
+        timings: Timings {
+            check_and_merge,
+            noding,
+            delaunay,
+            refine,
+            output: 0.0,
+        },
     };
-    Ok(Conformed {
+    let mut out = Conformed {
         triangles: tri.mesh.real_triangles().collect(),
         vertices: tri.mesh.coords,
         constraint_edge_segment: edges
@@ -124,7 +151,26 @@ pub fn conforming_delaunay(
         duplicate_of: dup,
         stats,
         budget_exceeded,
-    })
+    };
+    out.stats.timings.output = clock.lap();
+    Ok(out)
+}
+
+/// Lap timer for the stage timings.
+struct Clock(std::time::Instant);
+
+impl Clock {
+    fn start() -> Self {
+        Clock(std::time::Instant::now())
+    }
+
+    /// Seconds since the last lap.
+    fn lap(&mut self) -> f64 {
+        let now = std::time::Instant::now();
+        let seconds = (now - self.0).as_secs_f64();
+        self.0 = now;
+        seconds
+    }
 }
 
 /// Plain Delaunay triangulation (no segments).

@@ -65,6 +65,8 @@ pub struct RefineStats {
     pub guarantee_misses: usize,
     /// Cuts that fell back to the plain midpoint because no point was strictly inside.
     pub fallback_midpoints: usize,
+    /// Pieces given up because their ends are neighbouring floats (no point between).
+    pub unsplittable_pieces: usize,
 }
 
 /// What stopped a refinement before every piece was embedded.
@@ -86,8 +88,11 @@ pub struct Refiner<'t> {
     segment_apex: Vec<u32>,
     /// Per segment: a finished piece of it was flipped away by another insertion.
     contested: Vec<bool>,
-    /// Constraint segment of each vertex added by refinement, in order of addition.
-    pub steiner_segment: Vec<u32>,
+    /// Refinement works on *units* (segments split at the vertices lying on them, overlaps
+    /// merged; `Piece::segment` is a unit id): the input segment of each unit.
+    unit_segment: Vec<u32>,
+    /// Unit of each vertex added by refinement, in order of addition (see `segment_of`).
+    pub steiner_unit: Vec<u32>,
     pub stats: RefineStats,
 }
 
@@ -109,9 +114,10 @@ impl<'t> Refiner<'t> {
         method: Method,
         max_steiner: usize,
     ) -> Self {
-        let remain = canonical_pieces(&tri.mesh, segments);
-        let apexes = small_angle_apexes(&tri.mesh, segments);
-        let segment_apex = segments
+        let (units, unit_segment, on_segments) = split_units(&tri.mesh, segments);
+        let remain = canonical_pieces(&tri.mesh, &units);
+        let apexes = small_angle_apexes(&tri.mesh, &units);
+        let segment_apex = units
             .iter()
             .map(|&[a, b]| match (apexes.contains(&a), apexes.contains(&b)) {
                 (true, _) => a.min(if apexes.contains(&b) { b } else { a }),
@@ -127,9 +133,13 @@ impl<'t> Refiner<'t> {
             finished: IntMap::default(),
             remain,
             segment_apex,
-            contested: vec![false; segments.len()],
-            steiner_segment: Vec::new(),
-            stats: RefineStats::default(),
+            contested: vec![false; units.len()],
+            unit_segment,
+            steiner_unit: Vec::new(),
+            stats: RefineStats {
+                split_at_vertices: on_segments,
+                ..RefineStats::default()
+            },
         }
     }
 
@@ -149,12 +159,17 @@ impl<'t> Refiner<'t> {
         Ok(())
     }
 
+    /// Input segment of unit `u`.
+    pub fn segment_of(&self, unit: u32) -> u32 {
+        self.unit_segment[unit as usize]
+    }
+
     /// Finished edges as (vertex pair, segment), sorted by vertex pair.
     pub fn constraint_edges(&self) -> Vec<([u32; 2], u32)> {
         let mut edges: Vec<([u32; 2], u32)> = self
             .finished
             .iter()
-            .map(|(&k, &s)| ([(k >> 32) as u32, k as u32], s))
+            .map(|(&k, &u)| ([(k >> 32) as u32, k as u32], self.unit_segment[u as usize]))
             .collect();
         edges.sort_unstable();
         edges
@@ -196,14 +211,18 @@ impl<'t> Refiner<'t> {
         if t1 + t2 < length {
             if t1 >= t2 {
                 let t1 = self.snapped_cut(piece, 0.0, t1, true, true).unwrap_or(t1);
-                let v = self.cut_inside(piece, head, a, forward, t1);
+                let Some(v) = self.cut_inside(piece, head, a, forward, t1) else {
+                    return;
+                };
                 self.finish_or_push(a, v, segment);
                 self.push(v, b, segment);
             } else {
                 let t2 = self
                     .snapped_cut(piece, length - t2, length, false, true)
                     .map_or(t2, |t| length - t);
-                let v = self.cut_inside(piece, tail, b, scale(forward, -1.0), t2);
+                let Some(v) = self.cut_inside(piece, tail, b, scale(forward, -1.0), t2) else {
+                    return;
+                };
                 self.finish_or_push(v, b, segment);
                 self.push(a, v, segment);
             }
@@ -219,7 +238,9 @@ impl<'t> Refiner<'t> {
         if !inside_both {
             return self.cut_midpoint(piece, head);
         }
-        let v = self.insert_steiner(p, head, segment);
+        let Some(v) = self.insert_steiner(p, head, piece) else {
+            return;
+        };
         self.finish_or_push(a, v, segment);
         self.finish_or_push(v, b, segment);
     }
@@ -298,17 +319,27 @@ impl<'t> Refiner<'t> {
         if t1 >= length {
             return self.cut_midpoint(piece, head);
         }
-        let v = self.cut_inside(piece, head, a, forward, t1);
+        let Some(v) = self.cut_inside(piece, head, a, forward, t1) else {
+            return;
+        };
         self.finish_or_push(a, v, segment);
         self.push(v, b, segment);
     }
 
-    /// Inserts the midpoint of the piece and queues both halves.
+    /// Inserts the midpoint of the piece and queues both halves. On a segment with a
+    /// small-angle apex the cut moves to the coarsest dyadic distance from the apex in the
+    /// middle third (Ruppert's shells): plain midpoints there chase each other forever.
     fn cut_midpoint(&mut self, piece: Piece, hint: u32) {
         let Piece { a, b, segment } = piece;
         let (pa, pb) = (self.point(a), self.point(b));
-        let p = add(pa, scale(sub(pb, pa), 0.5));
-        let v = self.insert_steiner(p, hint, segment);
+        let length = distance(pa, pb);
+        let t = self
+            .snapped_cut(piece, length / 3.0, 2.0 * length / 3.0, true, false)
+            .map_or(0.5, |t| t / length);
+        let p = add(pa, scale(sub(pb, pa), t));
+        let Some(v) = self.insert_steiner(p, hint, piece) else {
+            return;
+        };
         self.push(v, b, segment);
         self.push(a, v, segment);
     }
@@ -326,20 +357,20 @@ impl<'t> Refiner<'t> {
         end: u32,
         dir: [f64; 2],
         t: f64,
-    ) -> u32 {
+    ) -> Option<u32> {
         let pe = self.point(end);
         let mut fraction = 1.0 - f64::EPSILON;
         while fraction > 0.4 {
             let p = add(pe, scale(dir, t * fraction));
             if p != pe && self.strictly_inside(endpoint_tri, p) {
-                return self.insert_steiner(p, endpoint_tri, piece.segment);
+                return self.insert_steiner(p, endpoint_tri, piece);
             }
             fraction = 1.0 - (1.0 - fraction) * 4.0;
         }
         self.stats.fallback_midpoints += 1;
         let (pa, pb) = (self.point(piece.a), self.point(piece.b));
         let p = add(pa, scale(sub(pb, pa), 0.5));
-        self.insert_steiner(p, endpoint_tri, piece.segment)
+        self.insert_steiner(p, endpoint_tri, piece)
     }
 
     fn strictly_inside(&self, t: u32, p: [f64; 2]) -> bool {
@@ -350,34 +381,43 @@ impl<'t> Refiner<'t> {
 
     /// Inserts `p` (or reuses the vertex already there) and re-queues the finished edges
     /// the insertion flipped away.
-    fn insert_steiner(&mut self, p: [f64; 2], hint: u32, segment: u32) -> u32 {
+    /// `None` when `p` falls on an end of `piece`: the piece is then too short to split in
+    /// floating point (its ends are neighbouring floats) and is given up (and counted).
+    fn insert_steiner(&mut self, p: [f64; 2], hint: u32, piece: Piece) -> Option<u32> {
+        let segment = piece.segment;
         let v = match locate(&self.tri.mesh, hint, p) {
+            Location::OnVertex(w) if w == piece.a || w == piece.b => {
+                self.stats.unsplittable_pieces += 1;
+                return None;
+            }
             Location::OnVertex(w) => w,
             loc => {
                 let v = self.tri.mesh.coords.len() as u32;
                 self.tri.mesh.coords.push(p);
                 self.tri.mesh.vertex_edge.push(EMPTY);
                 self.tri.inserter.insert_at(&mut self.tri.mesh, v, loc);
-                self.steiner_segment.push(segment);
+                self.steiner_unit.push(segment);
                 self.stats.steiner_points += 1;
                 v
             }
         };
         self.requeue_removed();
-        v
+        Some(v)
     }
 
     /// Re-queues finished edges that the last insertion removed; their segments count as
     /// contested from then on.
     fn requeue_removed(&mut self) {
-        let removed: Vec<[u32; 2]> = self.tri.inserter.removed_edges().collect();
-        for [u, w] in removed {
+        let mut removed = self.tri.inserter.take_removed();
+        for &[u, w] in &removed {
             if let Some(segment) = self.finished.remove(&edge_key(u, w)) {
                 self.stats.segments_requeued += 1;
                 self.contested[segment as usize] = true;
                 self.push(u.min(w), u.max(w), segment);
             }
         }
+        removed.clear();
+        self.tri.inserter.give_back_removed(removed);
     }
 
     fn finish_or_push(&mut self, a: u32, b: u32, segment: u32) {
@@ -404,23 +444,92 @@ impl<'t> Refiner<'t> {
     }
 }
 
-/// Pieces for `segments`, each oriented from its lower to its higher vertex id and
-/// ordered along the Hilbert curve of their midpoints, then by ids. Both the orientation
-/// and the order depend only on the set of segments, so swapping endpoints or shuffling
-/// the input gives the same mesh bit for bit. The stack pops from the end, so the order
-/// is reversed.
-fn canonical_pieces(mesh: &Mesh, segments: &[[u32; 2]]) -> Vec<Piece> {
-    let mids: Vec<[f64; 2]> = segments
+/// The *units* of refinement: `segments` split at every vertex lying exactly on them,
+/// each oriented from its lower to its higher vertex id, duplicates (overlapping
+/// collinear segments) kept once, with the segment each came from.
+///
+/// Overlaps must go before refinement: two overlapping segments would each cut the shared
+/// stretch with its own rounded Steiner points, a few ulps off each other's line, and
+/// those points would chase each other without end.
+/// Also returns how many vertices were found on segments.
+fn split_units(mesh: &Mesh, segments: &[[u32; 2]]) -> (Vec<[u32; 2]>, Vec<u32>, usize) {
+    let mut units: Vec<([u32; 2], u32)> = Vec::with_capacity(segments.len());
+    let mut on_segments = 0;
+    for (s, &[a, b]) in segments.iter().enumerate() {
+        let mut from = a;
+        let inner = vertices_on_segment(mesh, a, b);
+        on_segments += inner.len();
+        for x in inner.into_iter().chain([b]) {
+            units.push(([from.min(x), from.max(x)], s as u32));
+            from = x;
+        }
+    }
+    units.sort_unstable();
+    units.dedup_by_key(|u| u.0);
+    let (ends, owners) = units.into_iter().unzip();
+    (ends, owners, on_segments)
+}
+
+/// Vertices lying exactly on the open segment a–b, in order from a, found by walking the
+/// triangles it crosses. Orientation is always taken against the segment's own line, so
+/// the test is exact.
+fn vertices_on_segment(mesh: &Mesh, a: u32, b: u32) -> Vec<u32> {
+    let (pa, pb) = (mesh.point(a), mesh.point(b));
+    let mut found = Vec::new();
+    let mut from = a;
+    loop {
+        let t = match start_of(mesh, from, b) {
+            Start::Edge => return found,
+            Start::Through(x) => {
+                found.push(x);
+                from = x;
+                continue;
+            }
+            Start::Crossing(t) => t,
+        };
+        // The crossed edge x→y of (from, x, y) has x right of a→b and y left of it.
+        let mut crossed = mesh
+            .outgoing(from)
+            .find(|&e| e / 3 == t)
+            .map(next_halfedge)
+            .unwrap();
+        loop {
+            let f = mesh.twin(crossed);
+            let z = mesh.origin(crate::mesh::prev_halfedge(f));
+            if z == b {
+                return found;
+            }
+            let side = orient2d(pa, pb, mesh.point(z));
+            if side == 0.0 {
+                found.push(z);
+                from = z;
+                break;
+            }
+            // Left: leave through x→z; right: through z→y (keeps x right, y left).
+            crossed = if side > 0.0 {
+                next_halfedge(f)
+            } else {
+                crate::mesh::prev_halfedge(f)
+            };
+        }
+    }
+}
+
+/// Units ordered along the Hilbert curve of their midpoints, then by ids. Orientation and
+/// order depend only on the set of segments, so swapping endpoints or shuffling the input
+/// gives the same mesh bit for bit. The stack pops from the end, so the order is reversed.
+fn canonical_pieces(mesh: &Mesh, units: &[[u32; 2]]) -> Vec<Piece> {
+    let mids: Vec<[f64; 2]> = units
         .iter()
         .map(|&[a, b]| scale(add(mesh.point(a), mesh.point(b)), 0.5))
         .collect();
-    let ids: Vec<u32> = (0..segments.len() as u32).collect();
+    let ids: Vec<u32> = (0..units.len() as u32).collect();
     let keys = hilbert_keys(&mids, &ids);
-    let mut keyed: Vec<(u64, u32, u32, u32)> = segments
+    let mut keyed: Vec<(u64, u32, u32, u32)> = units
         .iter()
         .zip(keys)
         .enumerate()
-        .map(|(i, (&[a, b], k))| (k, a.min(b), a.max(b), i as u32))
+        .map(|(i, (&[a, b], k))| (k, a, b, i as u32))
         .collect();
     keyed.sort_unstable();
     keyed
@@ -435,19 +544,21 @@ fn canonical_pieces(mesh: &Mesh, segments: &[[u32; 2]]) -> Vec<Piece> {
 fn coarsest_dyadic_in(lo: f64, hi: f64, grid: f64) -> Option<f64> {
     let first = (lo / grid).floor() + 1.0;
     let last = (hi / grid).ceil() - 1.0;
-    if first > last {
+    // grid >= width / 2, so at most a few multiples fit; anything else means the grid is
+    // below the resolution of the numbers (or zero), and snapping is meaningless.
+    let count = last - first;
+    if !(0.0..=8.0).contains(&count) || !first.is_finite() || first.abs() > 1e15 {
         return None;
     }
-    // grid >= width / 2, so at most a few multiples fit.
     let mut best = first;
-    let mut k = first;
-    while k <= last {
+    for step in 1..=count as i64 {
+        let k = first + step as f64;
         if (k as i64).trailing_zeros() > (best as i64).trailing_zeros() {
             best = k;
         }
-        k += 1.0;
     }
-    Some(best * grid)
+    let cut = best * grid;
+    (cut > lo && cut < hi).then_some(cut)
 }
 
 /// Least share of the endpoint circle's reach a snapped cut keeps.
@@ -500,14 +611,19 @@ fn start_of(mesh: &Mesh, a: u32, b: u32) -> Start {
         if x == b {
             return Start::Edge;
         }
-        let y = mesh.dest(next_halfedge(e));
-        if x == GHOST || y == GHOST {
+        if x == GHOST {
             continue;
         }
+        // Test x before skipping ghosts: along a straight stretch of the hull, the edge
+        // to the next collinear vertex leaves `a` inside a ghost triangle.
         let px = mesh.point(x);
         let ox = orient2d(pa, px, pb);
         if ox == 0.0 && dot(sub(px, pa), toward) > 0.0 {
             return Start::Through(x);
+        }
+        let y = mesh.dest(next_halfedge(e));
+        if y == GHOST {
+            continue;
         }
         if ox > 0.0 && orient2d(pa, mesh.point(y), pb) < 0.0 {
             return Start::Crossing(e / 3);

@@ -28,22 +28,20 @@ pub fn check_input(points: &[[f64; 2]], segments: &[[i64; 2]]) -> Result<(), Err
 /// For each point, itself if it is the first occurrence of its position, otherwise the
 /// index of that first occurrence. -0.0 and 0.0 are the same position.
 pub fn duplicate_of(points: &[[f64; 2]]) -> Vec<u32> {
-    let mut order: Vec<u32> = (0..points.len() as u32).collect();
     // Sorting by position, then index, makes the first of each run the first occurrence.
-    order.sort_unstable_by(|&i, &j| {
-        // Adding 0.0 turns -0.0 into 0.0, so both sort into the same run.
-        let (p, q) = (points[i as usize], points[j as usize]);
-        (p[0] + 0.0)
-            .total_cmp(&(q[0] + 0.0))
-            .then((p[1] + 0.0).total_cmp(&(q[1] + 0.0)))
-            .then(i.cmp(&j))
-    });
+    // Integer keys sort several times faster than a comparator over the coordinates.
+    let mut keyed: Vec<(u64, u64, u32)> = points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (sortable_bits(p[0]), sortable_bits(p[1]), i as u32))
+        .collect();
+    keyed.sort_unstable();
     let mut rep: Vec<u32> = (0..points.len() as u32).collect();
     let mut run_start = 0usize;
-    for k in 1..order.len() {
-        let (first, here) = (order[run_start] as usize, order[k] as usize);
-        if same_position(points[first], points[here]) {
-            rep[here] = first as u32;
+    for k in 1..keyed.len() {
+        let (first, here) = (keyed[run_start], keyed[k]);
+        if (first.0, first.1) == (here.0, here.1) {
+            rep[here.2 as usize] = first.2;
         } else {
             run_start = k;
         }
@@ -51,9 +49,16 @@ pub fn duplicate_of(points: &[[f64; 2]]) -> Vec<u32> {
     rep
 }
 
+/// Bits of a finite f64 as a u64 in the same order as the numbers; -0.0 maps like 0.0
+/// (adding 0.0 turns -0.0 into 0.0).
 #[inline]
-fn same_position(p: [f64; 2], q: [f64; 2]) -> bool {
-    p[0] == q[0] && p[1] == q[1]
+fn sortable_bits(x: f64) -> u64 {
+    let bits = (x + 0.0).to_bits();
+    if bits >> 63 == 1 {
+        !bits
+    } else {
+        bits | (1 << 63)
+    }
 }
 
 #[cfg(test)]
@@ -75,6 +80,15 @@ mod test {
             "segments[1] refers to point 2, outside 0..2"
         );
         assert!(check_input(&pts, &[[-1, 0]]).is_err());
+    }
+
+    #[test]
+    fn sortable_bits_keep_order() {
+        let xs = [-1e300, -2.5, -1e-300, 0.0, 1e-300, 3.0, 5e6, 1e300];
+        for w in xs.windows(2) {
+            assert!(sortable_bits(w[0]) < sortable_bits(w[1]), "{w:?}");
+        }
+        assert_eq!(sortable_bits(-0.0), sortable_bits(0.0));
     }
 
     #[test]

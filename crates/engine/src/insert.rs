@@ -36,8 +36,15 @@ pub struct Inserter {
 }
 
 impl Inserter {
-    pub fn removed_edges(&mut self) -> std::vec::Drain<'_, [u32; 2]> {
-        self.removed.drain(..)
+    /// The edges removed since the last call; hand the buffer back with
+    /// `give_back_removed` so recording stays allocation-free.
+    pub fn take_removed(&mut self) -> Vec<[u32; 2]> {
+        std::mem::take(&mut self.removed)
+    }
+
+    pub fn give_back_removed(&mut self, buffer: Vec<[u32; 2]>) {
+        debug_assert!(buffer.is_empty());
+        self.removed = buffer;
     }
 }
 

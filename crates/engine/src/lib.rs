@@ -15,6 +15,6 @@ pub mod predicates;
 pub mod triangulate;
 pub mod validate;
 
-pub use conform::{conforming_delaunay, delaunay, Conformed, Options, Stats};
+pub use conform::{conforming_delaunay, delaunay, Conformed, Options, Stats, Timings};
 pub use error::Error;
 pub use etcm::Method;

@@ -118,6 +118,15 @@ fn stats_to_dict<'py>(py: Python<'py>, out: &Conformed) -> PyResult<Bound<'py, P
     d.set_item("overlap_cuts", r.overlap_cuts)?;
     d.set_item("guarantee_misses", r.guarantee_misses)?;
     d.set_item("fallback_midpoints", r.fallback_midpoints)?;
+    d.set_item("unsplittable_pieces", r.unsplittable_pieces)?;
+    let t = &s.timings;
+    let timings = PyDict::new(py);
+    timings.set_item("check_and_merge", t.check_and_merge)?;
+    timings.set_item("noding", t.noding)?;
+    timings.set_item("delaunay", t.delaunay)?;
+    timings.set_item("refine", t.refine)?;
+    timings.set_item("output", t.output)?;
+    d.set_item("timings", timings)?;
     Ok(d)
 }
 
