@@ -1,14 +1,24 @@
-//! Noding of constraint segments: every pair of segments that properly cross (at one point
-//! interior to both) is split at a new vertex placed at their crossing.
+//! Noding of constraint segments: afterwards no two segments meet except at shared endpoints.
 //!
-//! Only proper crossings are handled here. Shared endpoints, T-junctions and collinear
-//! overlaps are left alone: the triangulation walk later splits a segment at any vertex lying
-//! exactly on it. Crossing vertices are rounded to `f64`, so they lie a few ulps off both
-//! lines and the pieces around them may, in near-degenerate cases, properly cross other pieces
-//! again; detection is repeated on the new pieces for a bounded number of rounds.
+//! Two kinds of contact are resolved, both with exact predicates:
+//!
+//! * an endpoint of one segment lying exactly in the open interior of another (T-junctions,
+//!   and the ends of collinear overlaps): the segment is split at that existing vertex, and
+//!   the pieces two overlapping segments now share are kept once;
+//! * a proper crossing (at one point interior to both): both are split at a new vertex placed
+//!   at the crossing.
+//!
+//! Touches are resolved first, so an overlapping stretch is a single piece by the time
+//! crossings are looked for, and a third segment crossing it makes one vertex, not one per
+//! overlapping segment (two rounded crossings a few ulps apart leave two nearly coincident
+//! polylines that refinement cannot tell apart).
+//!
+//! Crossing vertices are rounded to `f64`, so they lie a few ulps off both lines and the
+//! pieces around them may, in near-degenerate cases, cross or touch other pieces again;
+//! detection is repeated on the new pieces for a bounded number of rounds.
 //!
 //! Candidate pairs come from a uniform grid over the segments, so the common case of no
-//! crossing at all costs a few linear passes and a sort.
+//! contact at all costs a few linear passes and a sort.
 
 use crate::predicates::orient2d;
 use crate::validate::{fast_map_with_capacity, FastMap};
@@ -23,8 +33,9 @@ const UNSEEN: u32 = u32::MAX;
 pub struct NodingResult {
     /// The input points followed by the new crossing vertices (input rows bit-identical).
     pub points: Vec<[f64; 2]>,
-    /// Noded segments: no two cross in their interiors. Each is `[a, b]` with `a < b`, no
-    /// zero-length, no duplicates, sorted.
+    /// Noded segments: no two cross in their interiors, and no segment has a vertex of another
+    /// in its interior (so no two overlap). Each is `[a, b]` with `a < b`, no zero-length, no
+    /// duplicates, sorted.
     pub segments: Vec<[u32; 2]>,
     /// For each noded segment, the input segment it came from (the lowest input index when
     /// several input segments give the same piece).
@@ -32,18 +43,22 @@ pub struct NodingResult {
     /// For each new vertex (index `>= points_in.len()`), the two input segments whose crossing
     /// made it (lower index first).
     pub vertex_parents: Vec<[u32; 2]>,
-    /// Crossing vertices created.
+    /// Crossing vertices created. Splits at existing vertices (touches) are not counted.
     pub crossings: usize,
     /// Input segments dropped because both ends are the same index.
     pub zero_length: usize,
     /// Input segments dropped because the same pair was already given (either orientation).
     pub duplicate_segments: usize,
+    /// Pieces dropped after splitting because a piece of another segment already had the same
+    /// two ends: the shared stretches of collinear overlaps (and, rarely, two pieces cut at the
+    /// same rounded crossing vertex).
+    pub overlaps: usize,
     /// Proper crossings still present after the last round (0 unless rounding kept creating
     /// new crossings for `MAX_ROUNDS` rounds).
     pub unresolved: usize,
 }
 
-/// Splits properly crossing segments at their crossing; see [`NodingResult`].
+/// Splits touching and properly crossing segments; see [`NodingResult`].
 ///
 /// `segments` index into `points`; indices must be valid and duplicate points merged (no two
 /// distinct indices used by segments at the same position).
@@ -55,7 +70,19 @@ pub fn node_segments(points: &[[f64; 2]], segments: &[[u32; 2]]) -> NodingResult
     let mut pieces = input_pieces(segments, &mut out);
     let mut vertex_at: Option<PointIndex> = None;
     for round in 0..=MAX_ROUNDS {
-        let crossings = find_proper_crossings(&out.points, &pieces);
+        let mut contacts = find_contacts(&out.points, &pieces);
+        if !contacts.touches.is_empty() {
+            // The crossings found belong to pieces about to be split: scan again. One scan
+            // suffices: touch splits make no vertex, and every endpoint inside a piece was
+            // found in that piece's parent (see `split_at_touches`).
+            pieces = split_at_touches(&mut out, &pieces, &contacts.touches);
+            contacts = find_contacts(&out.points, &pieces);
+            debug_assert!(
+                contacts.touches.is_empty(),
+                "touch splits reach a fixed point"
+            );
+        }
+        let crossings = contacts.crossings;
         if crossings.is_empty() {
             break;
         }
@@ -80,7 +107,8 @@ struct Piece {
     a: u32,
     b: u32,
     parent: u32,
-    /// Created in the last round: only pairs involving a dirty piece need testing again.
+    /// Created (or split) since its pairs were last tested: only pairs involving a dirty piece
+    /// need testing again.
     dirty: bool,
 }
 
@@ -105,22 +133,22 @@ fn input_pieces(segments: &[[u32; 2]], out: &mut NodingResult) -> Vec<Piece> {
             pieces.push(Piece::new(u, v, k as u32, true));
         }
     }
-    let given = pieces.len();
-    sort_and_merge(&mut pieces);
-    out.duplicate_segments = given - pieces.len();
+    out.duplicate_segments = sort_and_merge(&mut pieces);
     pieces
 }
 
-/// Sorts by endpoints and merges equal pieces, keeping the lowest parent. Sorting by
-/// endpoints only (never by input position) is what makes the output independent of the
-/// order the segments were given in.
-fn sort_and_merge(pieces: &mut Vec<Piece>) {
+/// Sorts by endpoints and merges equal pieces, keeping the lowest parent; returns how many
+/// were merged away. Sorting by endpoints only (never by input position) is what makes the
+/// output independent of the order the segments were given in.
+fn sort_and_merge(pieces: &mut Vec<Piece>) -> usize {
+    let given = pieces.len();
     pieces.sort_unstable_by_key(|p| (p.a, p.b, p.parent));
     pieces.dedup_by(|later, kept| {
         let same = (later.a, later.b) == (kept.a, kept.b);
         kept.dirty |= same && later.dirty;
         same
     });
+    given - pieces.len()
 }
 
 #[inline]
@@ -128,11 +156,31 @@ fn endpoints(points: &[[f64; 2]], p: &Piece) -> ([f64; 2], [f64; 2]) {
     (points[p.a as usize], points[p.b as usize])
 }
 
-/// Do the open segments `pq` and `rs` cross at a single point interior to both? Exact:
-/// each segment's endpoints must be strictly on opposite sides of the other's line.
-fn properly_cross(p: [f64; 2], q: [f64; 2], r: [f64; 2], s: [f64; 2]) -> bool {
-    let opposite = |x: f64, y: f64| (x > 0.0 && y < 0.0) || (x < 0.0 && y > 0.0);
-    opposite(orient2d(p, q, r), orient2d(p, q, s)) && opposite(orient2d(r, s, p), orient2d(r, s, q))
+/// Are `x` and `y` nonzero and of opposite signs?
+#[inline]
+fn opposite(x: f64, y: f64) -> bool {
+    (x > 0.0 && y < 0.0) || (x < 0.0 && y > 0.0)
+}
+
+/// Are `x` and `y` nonzero and of the same sign?
+#[inline]
+fn same_side(x: f64, y: f64) -> bool {
+    (x > 0.0 && y > 0.0) || (x < 0.0 && y < 0.0)
+}
+
+/// The axis along which `pq` (not zero-length) changes most; along it, points of the line
+/// are ordered exactly as along the segment.
+#[inline]
+fn dominant_axis(p: [f64; 2], q: [f64; 2]) -> usize {
+    usize::from((q[1] - p[1]).abs() > (q[0] - p[0]).abs())
+}
+
+/// Is `x`, known to lie exactly on the line `pq`, strictly between `p` and `q`? Exact: it
+/// only compares coordinates along an axis on which `p` and `q` differ.
+#[inline]
+fn strictly_inside(p: [f64; 2], q: [f64; 2], x: [f64; 2]) -> bool {
+    let k = dominant_axis(p, q);
+    (p[k] < x[k] && x[k] < q[k]) || (q[k] < x[k] && x[k] < p[k])
 }
 
 /// Cheap rejection before the predicates; exact, since it only compares coordinates.
@@ -163,12 +211,22 @@ fn crossing_point(p: [f64; 2], q: [f64; 2], r: [f64; 2], s: [f64; 2]) -> [f64; 2
 /// order, and a compact array is far kinder to the cache than the whole point table.
 type Ends = [[f64; 2]; 2];
 
-/// All pairs `(i, j)`, `i < j`, of pieces that properly cross and of which at least one is
-/// dirty, sorted. Each pair is tested once: `seen_by[j] == i` while piece `i` scans its cells.
-fn find_proper_crossings(points: &[[f64; 2]], pieces: &[Piece]) -> Vec<(u32, u32)> {
-    let mut crossings = Vec::new();
+/// What one scan finds among the pairs of pieces of which at least one is dirty.
+#[derive(Default)]
+struct Contacts {
+    /// `(piece, vertex)`: an endpoint of another piece lies exactly in the open interior of
+    /// `piece`. Sorted, no repeats.
+    touches: Vec<(u32, u32)>,
+    /// `(i, j)`, `i < j`: the pieces properly cross. Sorted.
+    crossings: Vec<(u32, u32)>,
+}
+
+/// All touches and proper crossings among pairs with a dirty piece. Each pair is tested once:
+/// `seen_by[j] == i` while piece `i` scans its cells.
+fn find_contacts(points: &[[f64; 2]], pieces: &[Piece]) -> Contacts {
+    let mut found = Contacts::default();
     if pieces.len() < 2 {
-        return crossings;
+        return found;
     }
     let ends: Vec<Ends> = pieces
         .iter()
@@ -188,14 +246,48 @@ fn find_proper_crossings(points: &[[f64; 2]], pieces: &[Piece]) -> Vec<(u32, u32
                 }
                 seen_by[j] = i as u32;
                 let [r, s] = ends[j];
-                if boxes_overlap(p, q, r, s) && properly_cross(p, q, r, s) {
-                    crossings.push((i.min(j) as u32, i.max(j) as u32));
+                if boxes_overlap(p, q, r, s) {
+                    record_contact(&mut found, pieces, &ends, i, j);
                 }
             }
         });
     }
-    crossings.sort_unstable();
-    crossings
+    found.touches.sort_unstable();
+    found.touches.dedup();
+    found.crossings.sort_unstable();
+    found
+}
+
+/// Records how pieces `i` and `j` meet, if they do other than at a shared endpoint. The four
+/// orientations of each one's endpoints against the other's line answer both questions: a
+/// zero is an endpoint on the other's line (a touch if also strictly inside the other), and
+/// strictly opposite signs on both sides are a proper crossing.
+fn record_contact(found: &mut Contacts, pieces: &[Piece], ends: &[Ends], i: usize, j: usize) {
+    let ([p, q], [r, s]) = (ends[i], ends[j]);
+    let (r_side, s_side) = (orient2d(p, q, r), orient2d(p, q, s));
+    if same_side(r_side, s_side) {
+        return; // the common case: rs entirely on one side of pq
+    }
+    let (p_side, q_side) = (orient2d(r, s, p), orient2d(r, s, q));
+    if same_side(p_side, q_side) {
+        return;
+    }
+    if opposite(r_side, s_side) && opposite(p_side, q_side) {
+        found.crossings.push((i.min(j) as u32, i.max(j) as u32));
+        return;
+    }
+    let (pi, pj) = (&pieces[i], &pieces[j]);
+    let candidates = [
+        (r_side, r, pj.a, i, [p, q]),
+        (s_side, s, pj.b, i, [p, q]),
+        (p_side, p, pi.a, j, [r, s]),
+        (q_side, q, pi.b, j, [r, s]),
+    ];
+    for (side, x, vertex, on, [u, w]) in candidates {
+        if side == 0.0 && strictly_inside(u, w, x) {
+            found.touches.push((on as u32, vertex));
+        }
+    }
 }
 
 /// Exact position -> lowest point index there, so a rounded crossing that lands on an
@@ -247,6 +339,49 @@ fn along(points: &[[f64; 2]], piece: &Piece, x: [f64; 2]) -> f64 {
     (x[0] - a[0]) * (b[0] - a[0]) + (x[1] - a[1]) * (b[1] - a[1])
 }
 
+/// Position of `x`, lying exactly on piece `a -> b`, along it: the coordinate on the dominant
+/// axis, negated if it decreases from `a` to `b`. Exact, unlike [`along`], so vertices a few
+/// ulps apart on the same line are never put in the wrong order.
+fn along_exactly(points: &[[f64; 2]], piece: &Piece, x: [f64; 2]) -> f64 {
+    let (a, b) = endpoints(points, piece);
+    let k = dominant_axis(a, b);
+    if b[k] > a[k] {
+        x[k]
+    } else {
+        -x[k]
+    }
+}
+
+/// Splits each touched piece at the vertices lying in it, then keeps once the pieces that
+/// overlapping segments now share (counted in `out.overlaps`). Makes no vertex.
+///
+/// Untouched pieces keep their dirty flag (their pairs with the new pieces, and the pairs
+/// this round's scan tested before the split, still need the crossing test), and the split
+/// ones are dirty. Afterwards no endpoint lies inside a piece: a piece's interior is part of
+/// its parent's, whose pairs were all tested if either side was dirty (and earlier, when
+/// both were clean), and every endpoint is an old one.
+fn split_at_touches(
+    out: &mut NodingResult,
+    pieces: &[Piece],
+    touches: &[(u32, u32)],
+) -> Vec<Piece> {
+    let cuts = touches
+        .iter()
+        .map(|&(piece, vertex)| Cut {
+            piece,
+            along: along_exactly(
+                &out.points,
+                &pieces[piece as usize],
+                out.points[vertex as usize],
+            ),
+            vertex,
+        })
+        .collect();
+    let (next, merged) = split_pieces(pieces, cuts, |p| p.dirty);
+    out.overlaps += merged;
+    next
+}
+
 /// Places a vertex at every crossing and splits each crossed piece into a chain; the new
 /// pieces are dirty, the untouched ones clean. Crossings are visited in sorted order so
 /// vertex numbering is deterministic.
@@ -271,6 +406,19 @@ fn split_at_crossings(
             });
         }
     }
+    // Two pieces cut at the same rounded vertex can coincide on one side of it.
+    let (next, merged) = split_pieces(pieces, cuts, |_| false);
+    out.overlaps += merged;
+    next
+}
+
+/// Replaces each piece with cuts by its chain of pieces (dirty) and keeps the others with
+/// `keep_dirty(piece)`; then sorts and merges, returning the pieces and how many merged away.
+fn split_pieces(
+    pieces: &[Piece],
+    mut cuts: Vec<Cut>,
+    keep_dirty: impl Fn(&Piece) -> bool,
+) -> (Vec<Piece>, usize) {
     cuts.sort_unstable_by(|c, d| {
         (c.piece.cmp(&d.piece))
             .then(c.along.total_cmp(&d.along))
@@ -284,15 +432,15 @@ fn split_at_crossings(
         rest = later;
         if mine.is_empty() {
             next.push(Piece {
-                dirty: false,
+                dirty: keep_dirty(piece),
                 ..*piece
             });
         } else {
             push_chain(piece, mine, &mut next);
         }
     }
-    sort_and_merge(&mut next);
-    next
+    let merged = sort_and_merge(&mut next);
+    (next, merged)
 }
 
 /// Emits `a -> cut vertices -> b` as pieces. A rounded crossing can land exactly on an
@@ -425,17 +573,64 @@ mod test {
     use super::*;
     use proptest::prelude::*;
 
-    /// Proper crossings among `segments`, by testing every pair.
-    fn brute_force_crossings(points: &[[f64; 2]], segments: &[[u32; 2]]) -> usize {
+    /// Do the open segments `pq` and `rs` cross at a single point interior to both? Written
+    /// apart from `record_contact`, from the definition.
+    fn properly_cross(p: [f64; 2], q: [f64; 2], r: [f64; 2], s: [f64; 2]) -> bool {
+        opposite(orient2d(p, q, r), orient2d(p, q, s))
+            && opposite(orient2d(r, s, p), orient2d(r, s, q))
+    }
+
+    /// Is `x` exactly on the segment `pq`, strictly between its ends? By dot products from
+    /// both ends: for `x` on the line, `x - p` is a multiple of `q - p`, so both terms of each
+    /// product have its sign and rounding cannot flip it.
+    fn inside(p: [f64; 2], q: [f64; 2], x: [f64; 2]) -> bool {
+        let dot = |o: [f64; 2], e: [f64; 2]| {
+            (x[0] - o[0]) * (e[0] - o[0]) + (x[1] - o[1]) * (e[1] - o[1])
+        };
+        orient2d(p, q, x) == 0.0 && dot(p, q) > 0.0 && dot(q, p) > 0.0
+    }
+
+    /// Pairs among `segments` satisfying `test`, by testing every pair.
+    fn brute_force_pairs(
+        points: &[[f64; 2]],
+        segments: &[[u32; 2]],
+        test: impl Fn([f64; 2], [f64; 2], [f64; 2], [f64; 2]) -> bool,
+    ) -> usize {
         let at = |s: [u32; 2]| (points[s[0] as usize], points[s[1] as usize]);
         let mut n = 0;
         for (k, &s) in segments.iter().enumerate() {
             for &t in &segments[k + 1..] {
                 let ((p, q), (r, s)) = (at(s), at(t));
-                n += usize::from(properly_cross(p, q, r, s));
+                n += usize::from(test(p, q, r, s));
             }
         }
         n
+    }
+
+    /// Proper crossings among `segments`.
+    fn brute_force_crossings(points: &[[f64; 2]], segments: &[[u32; 2]]) -> usize {
+        brute_force_pairs(points, segments, properly_cross)
+    }
+
+    /// Pairs of `segments` where an endpoint of one lies in the open interior of the other.
+    fn brute_force_touches(points: &[[f64; 2]], segments: &[[u32; 2]]) -> usize {
+        brute_force_pairs(points, segments, |p, q, r, s| {
+            inside(p, q, r) || inside(p, q, s) || inside(r, s, p) || inside(r, s, q)
+        })
+    }
+
+    /// Pairs of `segments` that are collinear and share a stretch of positive length.
+    fn brute_force_overlaps(points: &[[f64; 2]], segments: &[[u32; 2]]) -> usize {
+        brute_force_pairs(points, segments, |p, q, r, s| {
+            let collinear = orient2d(p, q, r) == 0.0 && orient2d(p, q, s) == 0.0;
+            // Along the dominant axis of pq, the two intervals overlap with positive length.
+            let k = dominant_axis(p, q);
+            let (lo, hi) = (
+                p[k].min(q[k]).max(r[k].min(s[k])),
+                p[k].max(q[k]).min(r[k].max(s[k])),
+            );
+            collinear && lo < hi
+        })
     }
 
     /// The documented shape of a result, plus "no proper crossing left".
@@ -453,6 +648,7 @@ mod test {
         assert!(r.vertex_parents.iter().all(|p| p[0] <= p[1]));
         assert_eq!(r.unresolved, 0);
         assert_eq!(brute_force_crossings(&r.points, &r.segments), 0);
+        assert_eq!(brute_force_touches(&r.points, &r.segments), 0);
     }
 
     /// Each noded piece lies on its parent segment, up to the rounding of crossing vertices.
@@ -495,7 +691,7 @@ mod test {
     }
 
     #[test]
-    fn touching_t_junctions_and_overlaps_are_left_alone() {
+    fn shared_endpoints_are_left_alone_and_touches_split() {
         let points = [
             [0.0, 0.0],
             [4.0, 0.0],
@@ -505,12 +701,137 @@ mod test {
             [6.0, 0.0],
             [0.0, 5.0],
         ];
-        // Shared endpoint (0), T-junction (2 on 0-1), collinear overlap (4-5 over 0-1).
+        // Shared endpoint (0), T-junction (2 on 0-1), collinear overlap (4-5 over 0-1, with 2
+        // inside both).
         let segments = [[0, 1], [2, 3], [4, 5], [0, 6]];
         let r = node_segments(&points, &segments);
         assert_well_formed(&points, &r);
-        assert_eq!(r.crossings, 0);
-        assert_eq!(r.segments, vec![[0, 1], [0, 6], [2, 3], [4, 5]]);
+        assert_eq!((r.crossings, r.overlaps), (0, 2));
+        assert_eq!(
+            r.segments,
+            vec![[0, 4], [0, 6], [1, 2], [1, 5], [2, 3], [2, 4]]
+        );
+        assert_eq!(r.parent, vec![0, 3, 0, 2, 1, 0]);
+    }
+
+    #[test]
+    fn t_junction_splits_without_a_new_vertex() {
+        let points = [[0.0, 0.0], [2.0, 0.0], [1.0, 0.0], [1.0, 1.0]];
+        let r = node_segments(&points, &[[0, 1], [2, 3]]);
+        assert_well_formed(&points, &r);
+        assert_eq!(r.points, points);
+        assert_eq!((r.crossings, r.overlaps), (0, 0));
+        assert_eq!(r.segments, vec![[0, 2], [1, 2], [2, 3]]);
+        assert_eq!(r.parent, vec![0, 0, 1]);
+    }
+
+    #[test]
+    fn partial_overlap_keeps_the_shared_stretch_once() {
+        let points = [[0.0, 0.0], [2.0, 0.0], [1.0, 0.0], [3.0, 0.0]];
+        let r = node_segments(&points, &[[0, 1], [2, 3]]);
+        assert_well_formed(&points, &r);
+        assert_eq!((r.crossings, r.overlaps, r.duplicate_segments), (0, 1, 0));
+        // (0,0)-(1,0), (1,0)-(2,0), (2,0)-(3,0).
+        assert_eq!(r.segments, vec![[0, 2], [1, 2], [1, 3]]);
+        assert_eq!(
+            r.parent,
+            vec![0, 0, 1],
+            "shared stretch from the lower segment"
+        );
+        // The same with the roles of the two segments exchanged.
+        let r = node_segments(&points, &[[3, 2], [1, 0]]);
+        assert_eq!(r.segments, vec![[0, 2], [1, 2], [1, 3]]);
+        assert_eq!(r.parent, vec![1, 0, 0]);
+    }
+
+    #[test]
+    fn contained_segment_is_absorbed() {
+        let points = [[0.0, 0.0], [4.0, 0.0], [1.0, 0.0], [2.0, 0.0]];
+        let r = node_segments(&points, &[[0, 1], [2, 3]]);
+        assert_well_formed(&points, &r);
+        assert_eq!((r.crossings, r.overlaps), (0, 1));
+        assert_eq!(r.segments, vec![[0, 2], [1, 3], [2, 3]]);
+        assert_eq!(r.parent, vec![0, 0, 0]);
+        // Containment along a slanted line, and a segment given twice besides.
+        let points = [[0.0, 0.0], [8.0, 4.0], [2.0, 1.0], [6.0, 3.0]];
+        let r = node_segments(&points, &[[2, 3], [0, 1], [3, 2]]);
+        assert_well_formed(&points, &r);
+        assert_eq!((r.overlaps, r.duplicate_segments), (1, 1));
+        assert_eq!(r.segments, vec![[0, 2], [1, 3], [2, 3]]);
+        assert_eq!(r.parent, vec![1, 1, 0]);
+    }
+
+    /// Points `k -> (k % 15, k / 15)` of a 15 x 15 integer grid.
+    fn integer_grid() -> Vec<[f64; 2]> {
+        (0..15 * 15)
+            .map(|k| [(k % 15) as f64, (k / 15) as f64])
+            .collect()
+    }
+
+    #[test]
+    fn crossing_an_overlap_makes_one_vertex() {
+        let points = integer_grid();
+        let at = |x: u32, y: u32| y * 15 + x;
+        // A = (3,14)-(14,3) and B = (10,7)-(14,3) overlap on (10,7)-(14,3); C = (11,4)-(13,7)
+        // crosses there at (11.8, 5.2), which rounds off the line x + y = 17.
+        let segments = [
+            [at(3, 14), at(14, 3)],
+            [at(10, 7), at(14, 3)],
+            [at(11, 4), at(13, 7)],
+        ];
+        let r = node_segments(&points, &segments);
+        assert_well_formed(&points, &r);
+        assert_eq!((r.crossings, r.overlaps), (1, 1));
+        assert_eq!(r.segments.len(), 5);
+        assert_eq!(brute_force_overlaps(&r.points, &r.segments), 0);
+        assert_pieces_on_parents(&r, &segments);
+    }
+
+    #[test]
+    fn overlaps_crossed_on_an_integer_grid_regression() {
+        let points = integer_grid();
+        let segments: Vec<[u32; 2]> = vec![
+            [115, 59],
+            [58, 5],
+            [12, 94],
+            [122, 158],
+            [70, 24],
+            [208, 185],
+            [196, 69],
+            [7, 124],
+            [208, 172],
+            [209, 223],
+            [175, 16],
+            [36, 11],
+            [77, 126],
+            [184, 60],
+            [185, 107],
+            [199, 55],
+            [172, 135],
+            [93, 171],
+            [85, 173],
+            [213, 59],
+            [91, 34],
+            [143, 144],
+            [174, 181],
+            [49, 162],
+            [201, 221],
+            [199, 195],
+            [124, 169],
+            [17, 205],
+            [212, 26],
+        ];
+        let r = node_segments(&points, &segments);
+        assert_well_formed(&points, &r);
+        assert!(r.overlaps >= 1, "{r:?}");
+        assert_eq!(brute_force_overlaps(&r.points, &r.segments), 0);
+        assert_eq!(brute_force_crossings(&r.points, &r.segments), 0);
+        assert_pieces_on_parents(&r, &segments);
+        for seed in 1..6 {
+            let again = node_segments(&points, &permuted(&segments, seed));
+            assert_eq!(again.points, r.points, "seed {seed}");
+            assert_eq!(again.segments, r.segments, "seed {seed}");
+        }
     }
 
     #[test]
@@ -701,6 +1022,19 @@ mod test {
             let r = node_segments(&points, &segments);
             assert_well_formed(&points, &r);
             assert_pieces_on_parents(&r, &segments);
+            prop_assert_eq!(brute_force_overlaps(&r.points, &r.segments), 0);
+        }
+
+        #[test]
+        fn integer_result_ignores_segment_order_and_orientation(
+            (points, segments) in random_input((0..6i32).prop_map(|v| 512_000.0 + v as f64)),
+            seed in 1..u64::MAX
+        ) {
+            let a = node_segments(&points, &segments);
+            let b = node_segments(&points, &permuted(&segments, seed));
+            prop_assert_eq!(a.points, b.points);
+            prop_assert_eq!(a.segments, b.segments);
+            prop_assert_eq!(a.overlaps + a.duplicate_segments, b.overlaps + b.duplicate_segments);
         }
 
         #[test]
@@ -772,7 +1106,8 @@ mod test {
         let grid = SegmentGrid::build(&ends);
         let t_grid = t.elapsed();
         let cells = (grid.nx * grid.ny, grid.members.len());
-        assert!(find_proper_crossings(&points, &pieces).is_empty());
+        let contacts = find_contacts(&points, &pieces);
+        assert!(contacts.crossings.is_empty() && contacts.touches.is_empty());
         let t_all = t.elapsed();
         println!("  pieces {t_pieces:?}, +grid {t_grid:?}, pieces+detection {t_all:?}, (cells, entries) {cells:?}");
     }
