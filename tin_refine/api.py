@@ -45,6 +45,7 @@ def _as_segments(segments: Any) -> np.ndarray:
 
 def _tin_from_core(out: dict[str, Any], method: str) -> Tin:
     stats = dict(out["stats"])
+    timings = stats.pop("timings")
     return Tin(
         vertices=out["vertices"],
         triangles=out["triangles"],
@@ -57,6 +58,7 @@ def _tin_from_core(out: dict[str, Any], method: str) -> Tin:
         n_steiner=int(stats["steiner_points"]),
         method=method,
         stats=stats,
+        timings=timings,
     )
 
 

@@ -110,8 +110,8 @@ def _triangulate(args: argparse.Namespace) -> dict[str, Any]:
         "constraint_edges": int(len(tin.constraint_edges)),
         "steiner_added": tin.n_steiner,
         "crossing_vertices": tin.n_crossing_vertices,
-        "stats": {k: v for k, v in tin.stats.items() if k != "timings"},
-        "timings": {**tin.stats["timings"], "total": seconds},
+        "stats": tin.stats,
+        "timings": {**tin.timings, "total": seconds},
         "quality": tin_quality(tin),
     }
     if args.check:

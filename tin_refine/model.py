@@ -39,7 +39,10 @@ class Tin:
     stats : dict
         Counters: ``duplicates_merged``, ``crossings_noded``, ``zero_length_dropped``,
         ``duplicate_segments_dropped``, ``segments_requeued``, ``split_at_vertices``,
-        ``steiner_points``, ``flips``, ...
+        ``steiner_points``, ``flips``, ... Deterministic: equal for equal input.
+    timings : dict
+        Seconds per engine stage (``check_and_merge``, ``delaunay``, ``noding``,
+        ``refine``, ``output``); kept apart from ``stats`` because they vary run to run.
     """
 
     vertices: np.ndarray
@@ -53,6 +56,7 @@ class Tin:
     n_steiner: int
     method: str
     stats: dict[str, Any] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict, compare=False)
 
     @property
     def n_vertices(self) -> int:

@@ -2,7 +2,7 @@
 //! check input → merge duplicates → node crossings → Delaunay → refine → flat output.
 
 use crate::error::Error;
-use crate::etcm::{BudgetExceeded, Method, RefineStats, Refiner};
+use crate::etcm::{split_units, BudgetExceeded, Method, RefineStats, Refiner, Units};
 use crate::input::{check_input, duplicate_of};
 use crate::noding::node_segments;
 use crate::triangulate::Triangulation;
@@ -90,43 +90,59 @@ pub fn conforming_delaunay(
     let mut clock = Clock::start();
     check_input(points, segments)?;
     let dup = duplicate_of(points);
-    let mapped: Vec<[u32; 2]> = segments
+    // Segment ids along the way: input → non-zero-length → split at vertices → noded.
+    let (nonzero, nonzero_input): (Vec<[u32; 2]>, Vec<u32>) = segments
         .iter()
-        .map(|s| [dup[s[0] as usize], dup[s[1] as usize]])
-        .collect();
-    let check_and_merge = clock.lap();
-    let noded = node_segments(points, &mapped);
-    let noding = clock.lap();
-    let mut ids: Vec<u32> = (0..points.len() as u32)
+        .enumerate()
+        .map(|(i, s)| ([dup[s[0] as usize], dup[s[1] as usize]], i as u32))
+        .filter(|(s, _)| s[0] != s[1])
+        .unzip();
+    let kept: Vec<u32> = (0..points.len() as u32)
         .filter(|&i| dup[i as usize] == i)
         .collect();
-    ids.extend(points.len() as u32..noded.points.len() as u32);
-    let mut tri = Triangulation::new(noded.points.clone(), &ids)?;
+    let check_and_merge = clock.lap();
+    let mut tri = Triangulation::new(points.to_vec(), &kept)?;
     let delaunay = clock.lap();
+    // Split at input vertices lying on segments before noding, so crossings are computed
+    // between the pieces that refinement will embed, and a vertex on a segment is always
+    // a vertex of its chain even where a rounded crossing later bends the piece.
+    let split = split_units(&tri.mesh, &nonzero);
+    let noded = node_segments(points, &split.ends);
+    for &p in &noded.points[points.len()..] {
+        let hint = tri.inserter.hint;
+        tri.add_vertex(p, hint);
+    }
+    let input_of = |k: u32| nonzero_input[split.owner[noded.parent[k as usize] as usize] as usize];
+    let noding = clock.lap();
     let budget = options
         .max_steiner
         .unwrap_or_else(|| default_budget(points.len(), segments.len()));
     let mut refiner = Refiner::new(&mut tri, &noded.segments, options.method, budget);
     let budget_exceeded = refiner.run().err().map(|mut b| {
-        b.piece.segment = noded.parent[refiner.segment_of(b.piece.segment) as usize];
+        b.piece.segment = input_of(refiner.segment_of(b.piece.segment));
         b
     });
     let refine = clock.lap();
     let edges = refiner.constraint_edges();
-    let refine_stats = refiner.stats.clone();
-    let mut added_vertex_segment: Vec<u32> = noded.vertex_parents.iter().map(|p| p[0]).collect();
+    let mut refine_stats = refiner.stats.clone();
+    refine_stats.split_at_vertices += split.on_vertices;
+    let mut added_vertex_segment: Vec<u32> = noded
+        .vertex_parents
+        .iter()
+        .map(|p| input_of_split(&split, &nonzero_input, p[0]))
+        .collect();
     added_vertex_segment.extend(
         refiner
             .steiner_unit
             .iter()
-            .map(|&u| noded.parent[refiner.segment_of(u) as usize]),
+            .map(|&u| input_of(refiner.segment_of(u))),
     );
     let stats = Stats {
-        duplicates_merged: points.len() - (ids.len() - (noded.points.len() - points.len())),
+        duplicates_merged: kept.len().abs_diff(points.len()),
         crossings_noded: noded.crossings,
         noding_unresolved: noded.unresolved,
-        zero_length_dropped: noded.zero_length,
-        duplicate_segments_dropped: noded.duplicate_segments,
+        zero_length_dropped: segments.len() - nonzero.len(),
+        duplicate_segments_dropped: split.merged + noded.duplicate_segments,
         flips: tri.inserter.flips,
         refine: refine_stats,
         timings: Timings {
@@ -140,10 +156,7 @@ pub fn conforming_delaunay(
     let mut out = Conformed {
         triangles: tri.mesh.real_triangles().collect(),
         vertices: tri.mesh.coords,
-        constraint_edge_segment: edges
-            .iter()
-            .map(|&(_, s)| noded.parent[s as usize])
-            .collect(),
+        constraint_edge_segment: edges.iter().map(|&(_, s)| input_of(s)).collect(),
         constraint_edges: edges.into_iter().map(|(e, _)| e).collect(),
         added_vertex_segment,
         n_input: points.len(),
@@ -171,6 +184,11 @@ impl Clock {
         self.0 = now;
         seconds
     }
+}
+
+/// Input segment of split unit `unit` (noding's `vertex_parents` refer to its input, the units).
+fn input_of_split(split: &Units, nonzero_input: &[u32], unit: u32) -> u32 {
+    nonzero_input[split.owner[unit as usize] as usize]
 }
 
 /// Plain Delaunay triangulation (no segments).

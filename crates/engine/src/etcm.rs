@@ -114,7 +114,12 @@ impl<'t> Refiner<'t> {
         method: Method,
         max_steiner: usize,
     ) -> Self {
-        let (units, unit_segment, on_segments) = split_units(&tri.mesh, segments);
+        let Units {
+            ends: units,
+            owner: unit_segment,
+            on_vertices,
+            ..
+        } = split_units(&tri.mesh, segments);
         let remain = canonical_pieces(&tri.mesh, &units);
         let apexes = small_angle_apexes(&tri.mesh, &units);
         let segment_apex = units
@@ -137,7 +142,7 @@ impl<'t> Refiner<'t> {
             unit_segment,
             steiner_unit: Vec::new(),
             stats: RefineStats {
-                split_at_vertices: on_segments,
+                split_at_vertices: on_vertices,
                 ..RefineStats::default()
             },
         }
@@ -203,6 +208,14 @@ impl<'t> Refiner<'t> {
     /// ETCM's rule (DESIGN.md §2, steps 4–5).
     fn cut_etcm(&mut self, piece: Piece, head: u32, tail: u32) {
         let Piece { a, b, segment } = piece;
+        // At a small-angle apex ETCM's cuts land at different distances on each segment
+        // and chase each other towards the apex (measured: 3× the points of bisection on
+        // 0.1° fans, in geometric runs 256, 192, 160, 144, 136, ... towards a neighbour's
+        // cut). Shell bisection keeps every segment's cuts on the same circles, so there
+        // ETCM hands over to it; even its overlap step breaks the alignment.
+        if self.segment_apex[segment as usize] != EMPTY {
+            return self.cut_midpoint(piece, head);
+        }
         let (pa, pb) = (self.point(a), self.point(b));
         let length = distance(pa, pb);
         let forward = scale(sub(pb, pa), 1.0 / length);
@@ -333,9 +346,13 @@ impl<'t> Refiner<'t> {
         let Piece { a, b, segment } = piece;
         let (pa, pb) = (self.point(a), self.point(b));
         let length = distance(pa, pb);
-        let t = self
-            .snapped_cut(piece, length / 3.0, 2.0 * length / 3.0, true, false)
-            .map_or(0.5, |t| t / length);
+        let at_apex = self.segment_apex[segment as usize] != EMPTY;
+        let t = if at_apex {
+            self.snapped_cut(piece, length / 3.0, 2.0 * length / 3.0, true, false)
+                .map_or(0.5, |t| t / length)
+        } else {
+            0.5
+        };
         let p = add(pa, scale(sub(pb, pa), t));
         let Some(v) = self.insert_steiner(p, hint, piece) else {
             return;
@@ -451,23 +468,42 @@ impl<'t> Refiner<'t> {
 /// Overlaps must go before refinement: two overlapping segments would each cut the shared
 /// stretch with its own rounded Steiner points, a few ulps off each other's line, and
 /// those points would chase each other without end.
-/// Also returns how many vertices were found on segments.
-fn split_units(mesh: &Mesh, segments: &[[u32; 2]]) -> (Vec<[u32; 2]>, Vec<u32>, usize) {
+/// Segments split into units (see `split_units`).
+#[derive(Debug, Clone, Default)]
+pub struct Units {
+    /// [lower id, higher id] of each unit, sorted.
+    pub ends: Vec<[u32; 2]>,
+    /// The segment each unit came from (the lowest, when several gave it).
+    pub owner: Vec<u32>,
+    /// Vertices found lying exactly on segments.
+    pub on_vertices: usize,
+    /// Units dropped because another segment already gave them (overlaps, repeats).
+    pub merged: usize,
+}
+
+pub fn split_units(mesh: &Mesh, segments: &[[u32; 2]]) -> Units {
     let mut units: Vec<([u32; 2], u32)> = Vec::with_capacity(segments.len());
-    let mut on_segments = 0;
+    let mut on_vertices = 0;
     for (s, &[a, b]) in segments.iter().enumerate() {
         let mut from = a;
         let inner = vertices_on_segment(mesh, a, b);
-        on_segments += inner.len();
+        on_vertices += inner.len();
         for x in inner.into_iter().chain([b]) {
             units.push(([from.min(x), from.max(x)], s as u32));
             from = x;
         }
     }
     units.sort_unstable();
+    let before = units.len();
     units.dedup_by_key(|u| u.0);
-    let (ends, owners) = units.into_iter().unzip();
-    (ends, owners, on_segments)
+    let merged = before - units.len();
+    let (ends, owner) = units.into_iter().unzip();
+    Units {
+        ends,
+        owner,
+        on_vertices,
+        merged,
+    }
 }
 
 /// Vertices lying exactly on the open segment a–b, in order from a, found by walking the
@@ -570,8 +606,11 @@ fn power_of_two_below(x: f64) -> f64 {
 }
 
 /// Smallest angle between constraint segments below which their shared vertex gets
-/// concentric-shell cuts. 60° is where an equilateral corner stops being safe.
-const APEX_ANGLE: f64 = std::f64::consts::FRAC_PI_3;
+/// concentric-shell cuts. Measured on the paper's data: at 60° a quarter of all segments
+/// lose ETCM's reach for shell cuts and ETCM adds 8 % more points; at 5° only true slivers
+/// of the constraint graph are affected and the count is ETCM's own, while fans down to
+/// 0.01° stay aligned.
+const APEX_ANGLE: f64 = 5.0 * std::f64::consts::PI / 180.0;
 
 /// Vertices where two of `segments` meet at less than `APEX_ANGLE`.
 fn small_angle_apexes(mesh: &Mesh, segments: &[[u32; 2]]) -> IntSet<u32> {
