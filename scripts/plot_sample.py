@@ -8,10 +8,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-import tin_refine  # noqa: E402
+import tin_refine
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,13 +29,15 @@ def main() -> None:
     ax.triplot(v[:, 0], v[:, 1], tin.triangles, color="white", lw=0.15, alpha=0.6)
     e = tin.constraint_edges
     ax.plot(v[e.T, 0], v[e.T, 1], color="black", lw=0.5)
-    steiner = v[tin.n_input + tin.n_crossing_vertices:]
+    steiner = v[tin.n_input + tin.n_crossing_vertices :]
     ax.plot(steiner[:, 0], steiner[:, 1], "o", color="red", ms=2.5, label="Steiner points (ETCM)")
     ax.set_aspect("equal")
     ax.set_xlabel("easting, km (UTM 18N)")
     ax.set_ylabel("northing, km")
-    ax.set_title(f"NOAA ENC US4MD81M near Cove Point (not for navigation)\n"
-                 f"{tin.n_triangles} triangles, {tin.n_steiner} Steiner points; land not yet removed")
+    ax.set_title(
+        f"NOAA ENC US4MD81M near Cove Point (not for navigation)\n"
+        f"{tin.n_triangles} triangles, {tin.n_steiner} Steiner points; land not yet removed"
+    )
     fig.colorbar(shade, ax=ax, label="depth below MLLW, m (positive down)")
     ax.legend(loc="lower left")
     out = ROOT / "docs/cove_point_tin.png"

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
@@ -16,7 +16,7 @@ METHODS = ("etcm", "sapidis", "bisect")
 def _as_points(points: Any) -> np.ndarray:
     try:
         arr = np.asarray(points)
-    except Exception as exc:  # e.g. ragged lists
+    except (TypeError, ValueError) as exc:  # e.g. ragged lists
         raise InputError(f"points cannot be read as an array: {exc}") from None
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise InputError(f"points must have shape (N, 2), got {arr.shape}")
@@ -68,7 +68,7 @@ def conforming_delaunay(
     /,
     *,
     method: str = "etcm",
-    max_steiner: Optional[int] = None,
+    max_steiner: int | None = None,
 ) -> Tin:
     """Conforming Delaunay triangulation: every segment becomes a chain of edges and
     every triangle stays Delaunay under exact predicates.

@@ -14,8 +14,9 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -41,12 +42,17 @@ def _parser() -> argparse.ArgumentParser:
     )
     tri.add_argument("input", type=Path, help="input .npz with 'points' and 'segments'")
     tri.add_argument("-o", "--output", type=Path, required=True, help="output .npz")
-    tri.add_argument("--method", choices=api.METHODS, default="etcm",
-                     help="refinement method (default: etcm)")
-    tri.add_argument("--max-steiner", type=int, default=None,
-                     help="Steiner budget (default: 10·(N+M) + 100 000)")
-    tri.add_argument("--check", action="store_true",
-                     help="validate the TIN with exact predicates; fail if invalid")
+    tri.add_argument(
+        "--method", choices=api.METHODS, default="etcm", help="refinement method (default: etcm)"
+    )
+    tri.add_argument(
+        "--max-steiner", type=int, default=None, help="Steiner budget (default: 10·(N+M) + 100 000)"
+    )
+    tri.add_argument(
+        "--check",
+        action="store_true",
+        help="validate the TIN with exact predicates; fail if invalid",
+    )
     tri.add_argument("--report", type=Path, help="write the JSON summary to this file")
     tri.add_argument("--json", action="store_true", help="print the JSON summary to stdout")
     tri.add_argument("--overwrite", action="store_true", help="replace an existing output")
@@ -61,7 +67,7 @@ def _load_npz(path: Path) -> dict[str, np.ndarray]:
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
-    except Exception as exc:  # zipfile.BadZipFile, ValueError, OSError
+    except Exception as exc:  # noqa: BLE001 - zipfile, pickle and OS errors alike
         raise CliError(f"{path}: not a readable .npz file ({exc})") from None
     if "points" not in arrays:
         raise CliError(f"{path}: has no array 'points' (has: {', '.join(arrays) or 'none'})")
@@ -96,18 +102,19 @@ def _triangulate(args: argparse.Namespace) -> dict[str, Any]:
     data = _load_npz(args.input)
     points, segments = data["points"], data.get("segments")
     started = time.perf_counter()
-    tin = api.conforming_delaunay(points, segments, method=args.method,
-                                  max_steiner=args.max_steiner)
+    tin = api.conforming_delaunay(
+        points, segments, method=args.method, max_steiner=args.max_steiner
+    )
     seconds = time.perf_counter() - started
     summary: dict[str, Any] = {
         "input": str(args.input),
         "output": str(args.output),
         "method": args.method,
         "points_read": int(tin.n_input),
-        "segments_read": 0 if segments is None else int(len(segments)),
+        "segments_read": 0 if segments is None else len(segments),
         "vertices": tin.n_vertices,
         "triangles": tin.n_triangles,
-        "constraint_edges": int(len(tin.constraint_edges)),
+        "constraint_edges": len(tin.constraint_edges),
         "steiner_added": tin.n_steiner,
         "crossing_vertices": tin.n_crossing_vertices,
         "stats": tin.stats,
@@ -132,7 +139,7 @@ def _triangulate(args: argparse.Namespace) -> dict[str, Any]:
     return summary
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     try:

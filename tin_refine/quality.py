@@ -45,8 +45,13 @@ def quality(tin: Tin) -> dict[str, Any]:
     """Quality summary: ``aar_mean`` (the paper's AAR, ideal 0.5), ``aar_min``,
     ``min_angle_deg`` (smallest angle in the mesh), ``mean_min_angle_deg``, ``n_triangles``."""
     if tin.n_triangles == 0:
-        return {"aar_mean": 0.0, "aar_min": 0.0, "min_angle_deg": 0.0,
-                "mean_min_angle_deg": 0.0, "n_triangles": 0}
+        return {
+            "aar_mean": 0.0,
+            "aar_min": 0.0,
+            "min_angle_deg": 0.0,
+            "mean_min_angle_deg": 0.0,
+            "n_triangles": 0,
+        }
     aar = triangle_aar(tin.vertices, tin.triangles)
     angles = triangle_min_angles(tin.vertices, tin.triangles)
     return {

@@ -35,8 +35,9 @@ class ValidationReport:
         return self.is_valid
 
 
-def validate(tin: Tin, points: Any, segments: Any = None, /, *, raise_on_error: bool = False
-             ) -> ValidationReport:
+def validate(
+    tin: Tin, points: Any, segments: Any = None, /, *, raise_on_error: bool = False
+) -> ValidationReport:
     """Checks ``tin`` exactly: triangles counter-clockwise and Delaunay (no vertex strictly
     inside a neighbour's circumcircle), topology and Euler's formula, the boundary a convex
     cycle (the hull is covered), every input point a vertex, every input segment a chain of
@@ -49,7 +50,18 @@ def validate(tin: Tin, points: Any, segments: Any = None, /, *, raise_on_error: 
     segs = _as_segments(segments)
     if pts.shape[0] != tin.n_input or not np.array_equal(tin.vertices[: tin.n_input], pts):
         missing = ValidationReport(
-            False, 0, tin.n_triangles, 0, 0, 0, 0, pts.shape[0], 0, 0, 0, False,
+            False,
+            0,
+            tin.n_triangles,
+            0,
+            0,
+            0,
+            0,
+            pts.shape[0],
+            0,
+            0,
+            0,
+            False,
             ["the TIN's first rows are not the given points"],
         )
         if raise_on_error:
@@ -66,6 +78,7 @@ def validate(tin: Tin, points: Any, segments: Any = None, /, *, raise_on_error: 
     report = ValidationReport(**out)
     if raise_on_error and not report.is_valid:
         first = report.problems[0] if report.problems else "validation failed"
-        raise ValidationError(f"TIN is not a valid conforming Delaunay mesh: {first}",
-                              report=report)
+        raise ValidationError(
+            f"TIN is not a valid conforming Delaunay mesh: {first}", report=report
+        )
     return report

@@ -65,11 +65,12 @@ def read_lines(path: str, layer: str, value_field: str | None = None) -> ChartLi
                 values.append(value)
     if not vertices:
         return ChartLines(np.empty((0, 2)), np.zeros(1, dtype=np.int64), np.empty(0))
-    return ChartLines(np.concatenate(vertices), np.asarray(parts, dtype=np.int64),
-                      np.asarray(values, dtype=float))
+    return ChartLines(
+        np.concatenate(vertices), np.asarray(parts, dtype=np.int64), np.asarray(values, dtype=float)
+    )
 
 
-def _linework(geom):  # noqa: ANN001, ANN202 - shapely geometry
+def _linework(geom):
     import shapely
 
     kind = shapely.get_type_id(geom)

@@ -151,15 +151,8 @@ impl<'t> Refiner<'t> {
     /// Runs to completion, or until the Steiner budget is spent.
     pub fn run(&mut self) -> Result<(), BudgetExceeded> {
         while let Some(piece) = self.remain.pop() {
-            if self.stats.steiner_points >= self.max_steiner {
-                return Err(BudgetExceeded {
-                    max_steiner: self.max_steiner,
-                    piece,
-                    pieces_left: self.remain.len() + 1,
-                });
-            }
             self.stats.pieces_processed += 1;
-            self.step(piece);
+            self.step(piece)?;
         }
         Ok(())
     }
@@ -180,23 +173,37 @@ impl<'t> Refiner<'t> {
         edges
     }
 
-    fn step(&mut self, piece: Piece) {
+    /// Embeds or cuts one piece. A cut adds at most one point, so the budget is checked
+    /// only when a cut is needed: a run that needs exactly `max_steiner` points completes.
+    fn step(&mut self, piece: Piece) -> Result<(), BudgetExceeded> {
         let Piece { a, b, segment } = piece;
-        let head = match start_of(&self.tri.mesh, a, b) {
-            Start::Edge => return self.mark(a, b, segment),
-            Start::Through(x) => return self.split_at_vertex(piece, x),
-            Start::Crossing(t) => t,
+        let (head, tail) = match (
+            start_of(&self.tri.mesh, a, b),
+            start_of(&self.tri.mesh, b, a),
+        ) {
+            (Start::Crossing(head), Start::Crossing(tail)) => (head, tail),
+            (Start::Through(x), _) | (_, Start::Through(x)) => {
+                self.split_at_vertex(piece, x);
+                return Ok(());
+            }
+            _ => {
+                self.mark(a, b, segment);
+                return Ok(());
+            }
         };
-        let tail = match start_of(&self.tri.mesh, b, a) {
-            Start::Edge => return self.mark(a, b, segment),
-            Start::Through(x) => return self.split_at_vertex(piece, x),
-            Start::Crossing(t) => t,
-        };
+        if self.stats.steiner_points >= self.max_steiner {
+            return Err(BudgetExceeded {
+                max_steiner: self.max_steiner,
+                piece,
+                pieces_left: self.remain.len() + 1,
+            });
+        }
         match self.method {
             Method::Etcm => self.cut_etcm(piece, head, tail),
             Method::Sapidis => self.cut_sapidis(piece, head),
             Method::Bisect => self.cut_midpoint(piece, head),
         }
+        Ok(())
     }
 
     fn split_at_vertex(&mut self, piece: Piece, x: u32) {
