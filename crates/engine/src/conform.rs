@@ -117,7 +117,15 @@ pub fn conforming_delaunay(
     let budget = options
         .max_steiner
         .unwrap_or_else(|| default_budget(points.len(), segments.len()));
-    let mut refiner = Refiner::new(&mut tri, &noded.segments, options.method, budget);
+    // Without crossing vertices the noded pieces are the split units already.
+    let no_new_vertices = noded.points.len() == points.len();
+    let mut refiner = Refiner::new(
+        &mut tri,
+        &noded.segments,
+        options.method,
+        budget,
+        no_new_vertices,
+    );
     let budget_exceeded = refiner.run().err().map(|mut b| {
         b.piece.segment = input_of(refiner.segment_of(b.piece.segment));
         b

@@ -108,18 +108,32 @@ enum Start {
 
 impl<'t> Refiner<'t> {
     /// `segments` are [a, b] vertex pairs of `tri`, already noded (no two cross).
+    /// `segments_are_units`: the caller guarantees no vertex lies on any segment's
+    /// interior and no two segments repeat, so the split walk can be skipped.
     pub fn new(
         tri: &'t mut Triangulation,
         segments: &[[u32; 2]],
         method: Method,
         max_steiner: usize,
+        segments_are_units: bool,
     ) -> Self {
         let Units {
             ends: units,
             owner: unit_segment,
             on_vertices,
             ..
-        } = split_units(&tri.mesh, segments);
+        } = if segments_are_units {
+            Units {
+                ends: segments
+                    .iter()
+                    .map(|&[a, b]| [a.min(b), a.max(b)])
+                    .collect(),
+                owner: (0..segments.len() as u32).collect(),
+                ..Units::default()
+            }
+        } else {
+            split_units(&tri.mesh, segments)
+        };
         let remain = canonical_pieces(&tri.mesh, &units);
         let apexes = small_angle_apexes(&tri.mesh, &units);
         let segment_apex = units

@@ -147,7 +147,11 @@ impl Inserter {
         mesh.link(3 * t1 + 1, 3 * t2 + 2);
         mesh.link(3 * t2 + 1, e + 2);
         self.stack.extend_from_slice(&[e, 3 * t1, 3 * t2]);
-        self.hint = t;
+        // Splitting a ghost leaves one real triangle among the three.
+        self.hint = [t, t1, t2]
+            .into_iter()
+            .find(|&k| !mesh.is_ghost(k))
+            .unwrap_or(t);
     }
 
     /// v strictly inside half-edge e = u→w of (u, w, a), twin in (w, u, b):
@@ -196,6 +200,10 @@ impl Inserter {
             }
             self.flip(mesh, e, f);
         }
+        if mesh.bulk_loading {
+            // The split and every flip left `hint` on a real triangle next to v.
+            return;
+        }
         let t = mesh.vertex_edge[v as usize] / 3;
         self.hint = if mesh.is_ghost(t) {
             self.real_neighbour(mesh, v)
@@ -237,5 +245,11 @@ impl Inserter {
         mesh.link(es + 1, out_yv);
         self.stack.push(et);
         self.stack.push(es);
+        // Keep the walk start on a real triangle next to the new vertex.
+        if !mesh.is_ghost(t) {
+            self.hint = t;
+        } else if !mesh.is_ghost(s) {
+            self.hint = s;
+        }
     }
 }

@@ -53,7 +53,11 @@ pub struct Mesh {
     /// Twin of each half-edge.
     pub halfedges: Vec<u32>,
     /// One half-edge leaving each vertex, `EMPTY` while the vertex is not in the mesh.
+    /// Not maintained while `bulk_loading` (see `rebuild_vertex_edges`).
     pub vertex_edge: Vec<u32>,
+    /// While set, `set_corners` skips `vertex_edge`: during the bulk build nothing rotates
+    /// around vertices, and three scattered writes per rewritten triangle cost ~10 %.
+    pub bulk_loading: bool,
 }
 
 impl Mesh {
@@ -64,6 +68,7 @@ impl Mesh {
             triangles: Vec::with_capacity(n_half),
             halfedges: Vec::with_capacity(n_half),
             vertex_edge: Vec::with_capacity(n_vertices),
+            bulk_loading: false,
         }
     }
 
@@ -122,10 +127,20 @@ impl Mesh {
         let e = 3 * t;
         for (k, v) in [a, b, c].into_iter().enumerate() {
             self.triangles[(e as usize) + k] = v;
-            if v != GHOST {
+            if v != GHOST && !self.bulk_loading {
                 self.vertex_edge[v as usize] = e + k as u32;
             }
         }
+    }
+
+    /// Recomputes every `vertex_edge` in one sequential pass and ends bulk loading.
+    pub fn rebuild_vertex_edges(&mut self) {
+        for (e, &v) in self.triangles.iter().enumerate() {
+            if v != GHOST {
+                self.vertex_edge[v as usize] = e as u32;
+            }
+        }
+        self.bulk_loading = false;
     }
 
     /// Makes half-edges e and f twins (either may be `EMPTY`).

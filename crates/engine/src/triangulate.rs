@@ -23,6 +23,7 @@ impl Triangulation {
         mesh.coords = coords;
         let seed = first_triangle(&mesh.coords, &order)?;
         build_seed(&mut mesh, seed);
+        mesh.bulk_loading = true;
         let mut tri = Triangulation {
             mesh,
             inserter: Inserter::default(),
@@ -32,6 +33,10 @@ impl Triangulation {
                 tri.insert_vertex(v);
             }
         }
+        tri.mesh.rebuild_vertex_edges();
+        tri.inserter.hint = (0..tri.mesh.n_triangle_slots() as u32)
+            .find(|&t| !tri.mesh.is_ghost(t))
+            .expect("a real triangle");
         Ok(tri)
     }
 
