@@ -112,13 +112,17 @@ pub fn conforming_delaunay(
         let hint = tri.inserter.hint;
         tri.add_vertex(p, hint);
     }
+    // The mesh owns the coordinates now; noding's copy would only add to the peak.
+    let n_crossing_vertices = noded.points.len() - points.len();
+    let mut noded = noded;
+    noded.points = Vec::new();
     let input_of = |k: u32| nonzero_input[split.owner[noded.parent[k as usize] as usize] as usize];
     let noding = clock.lap();
     let budget = options
         .max_steiner
         .unwrap_or_else(|| default_budget(points.len(), segments.len()));
     // Without crossing vertices the noded pieces are the split units already.
-    let no_new_vertices = noded.points.len() == points.len();
+    let no_new_vertices = n_crossing_vertices == 0;
     let mut refiner = Refiner::new(
         &mut tri,
         &noded.segments,
@@ -168,7 +172,7 @@ pub fn conforming_delaunay(
         constraint_edges: edges.into_iter().map(|(e, _)| e).collect(),
         added_vertex_segment,
         n_input: points.len(),
-        n_crossing_vertices: noded.points.len() - points.len(),
+        n_crossing_vertices,
         duplicate_of: dup,
         stats,
         budget_exceeded,

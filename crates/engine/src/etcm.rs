@@ -20,7 +20,7 @@
 //! 3. otherwise cut it by the method's rule (`etcm`, `sapidis` or `bisect`);
 //! 4. every finished edge that an insertion flips away goes back on the stack.
 
-use crate::hash::{IntMap, IntSet};
+use crate::hash::{FastMap, FastSet};
 use crate::insert::{locate, Location};
 use crate::mesh::{edge_key, next_halfedge, Mesh, EMPTY, GHOST};
 use crate::order::hilbert_keys;
@@ -81,7 +81,7 @@ pub struct Refiner<'t> {
     tri: &'t mut Triangulation,
     method: Method,
     max_steiner: usize,
-    finished: IntMap<u64, u32>,
+    finished: FastMap<u64, u32>,
     remain: Vec<Piece>,
     /// Per segment: its end where it meets another segment at a small angle, or `EMPTY`
     /// (see `snapped_cut`).
@@ -149,7 +149,7 @@ impl<'t> Refiner<'t> {
             tri,
             method,
             max_steiner,
-            finished: IntMap::default(),
+            finished: FastMap::default(),
             remain,
             segment_apex,
             contested: vec![false; units.len()],
@@ -634,8 +634,8 @@ fn power_of_two_below(x: f64) -> f64 {
 const APEX_ANGLE: f64 = 5.0 * std::f64::consts::PI / 180.0;
 
 /// Vertices where two of `segments` meet at less than `APEX_ANGLE`.
-fn small_angle_apexes(mesh: &Mesh, segments: &[[u32; 2]]) -> IntSet<u32> {
-    let mut directions: IntMap<u32, Vec<f64>> = IntMap::default();
+fn small_angle_apexes(mesh: &Mesh, segments: &[[u32; 2]]) -> FastSet<u32> {
+    let mut directions: FastMap<u32, Vec<f64>> = FastMap::default();
     for &[a, b] in segments {
         let (pa, pb) = (mesh.point(a), mesh.point(b));
         directions
@@ -647,7 +647,7 @@ fn small_angle_apexes(mesh: &Mesh, segments: &[[u32; 2]]) -> IntSet<u32> {
             .or_default()
             .push((pa[1] - pb[1]).atan2(pa[0] - pb[0]));
     }
-    let mut apexes = IntSet::default();
+    let mut apexes = FastSet::default();
     for (v, mut angles) in directions {
         if angles.len() < 2 {
             continue;

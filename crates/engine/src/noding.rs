@@ -20,8 +20,8 @@
 //! Candidate pairs come from a uniform grid over the segments, so the common case of no
 //! contact at all costs a few linear passes and a sort.
 
+use crate::hash::{fast_map_with_capacity, FastMap};
 use crate::predicates::orient2d;
-use crate::validate::{fast_map_with_capacity, FastMap};
 
 /// Detection/splitting rounds before giving up on rounding-induced crossings.
 const MAX_ROUNDS: usize = 16;

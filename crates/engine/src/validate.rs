@@ -6,75 +6,14 @@
 //! only tolerance is in segment coverage: Steiner and crossing vertices are rounded to `f64`
 //! and therefore sit a few ulps off the segment they split.
 
+use crate::hash::{fast_map_with_capacity, FastMap};
 use crate::predicates::{incircle, orient2d};
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
 
 /// At most this many problem descriptions are kept in the report.
 const MAX_PROBLEMS: usize = 20;
 
 /// Marks "no vertex" / "no triangle" in index tables.
 const NONE: u32 = u32::MAX;
-
-/// A small multiplicative hasher for integer keys (vertex pairs, coordinate bits). The std
-/// SipHash is DoS-resistant but several times slower, which matters at millions of edges.
-#[derive(Default, Clone, Copy)]
-pub(crate) struct FastHasher {
-    hash: u64,
-}
-
-impl FastHasher {
-    const K: u64 = 0x9e37_79b9_7f4a_7c15;
-
-    #[inline]
-    fn add(&mut self, word: u64) {
-        self.hash = (self.hash.rotate_left(5) ^ word).wrapping_mul(Self::K);
-    }
-}
-
-impl Hasher for FastHasher {
-    fn write(&mut self, bytes: &[u8]) {
-        for chunk in bytes.chunks(8) {
-            let mut word = [0u8; 8];
-            word[..chunk.len()].copy_from_slice(chunk);
-            self.add(u64::from_le_bytes(word));
-        }
-    }
-
-    #[inline]
-    fn write_u32(&mut self, v: u32) {
-        self.add(u64::from(v));
-    }
-
-    #[inline]
-    fn write_u64(&mut self, v: u64) {
-        self.add(v);
-    }
-
-    #[inline]
-    fn write_usize(&mut self, v: usize) {
-        self.add(v as u64);
-    }
-
-    /// The multiply only carries low key bits upwards, and the table picks buckets from the
-    /// low bits: keys such as the bits of integral coordinates differ only in their high bits,
-    /// so finish with a full avalanche (the MurmurHash3 finaliser).
-    #[inline]
-    fn finish(&self) -> u64 {
-        let mut h = self.hash;
-        h ^= h >> 33;
-        h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
-        h ^= h >> 33;
-        h = h.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
-        h ^ (h >> 33)
-    }
-}
-
-pub(crate) type FastMap<K, V> = HashMap<K, V, BuildHasherDefault<FastHasher>>;
-
-pub(crate) fn fast_map_with_capacity<K, V>(capacity: usize) -> FastMap<K, V> {
-    FastMap::with_capacity_and_hasher(capacity, Default::default())
-}
 
 #[derive(Debug, Clone, Default)]
 pub struct ValidationReport {
@@ -853,24 +792,6 @@ mod test {
         let r = check(&v, &[], &[], &[]);
         assert_eq!(r.missing_points, 100);
         assert_eq!(r.problems.len(), MAX_PROBLEMS);
-    }
-
-    #[test]
-    fn hasher_spreads_integral_coordinates() {
-        use std::hash::{BuildHasher, BuildHasherDefault};
-        let build = BuildHasherDefault::<FastHasher>::default();
-        let mut low_bits = std::collections::HashSet::new();
-        for x in 0..64 {
-            for y in 0..64 {
-                let key = ((x as f64).to_bits(), (y as f64).to_bits());
-                low_bits.insert(build.hash_one(key) & 0xfff);
-            }
-        }
-        assert!(
-            low_bits.len() > 2000,
-            "only {} buckets of 4096",
-            low_bits.len()
-        );
     }
 
     /// A `side x side` grid with jittered interior points, each square split along its

@@ -43,7 +43,11 @@ fn assert_valid(points: &[[f64; 2]], segments: &[[i64; 2]], out: &Conformed) {
     assert!(report.is_valid(), "{report:?}");
     // ETCM's cut points are pulled strictly inside the endpoint circle, so the sub-edge
     // they promise must exist right after every insertion.
-    assert_eq!(out.stats.refine.guarantee_misses, 0, "{:?}", out.stats.refine);
+    assert_eq!(
+        out.stats.refine.guarantee_misses, 0,
+        "{:?}",
+        out.stats.refine
+    );
 }
 
 /// Deterministic uniform numbers in [0, 1).

@@ -36,6 +36,24 @@ fn rows<const K: usize, T: Copy + numpy::Element>(
         .collect())
 }
 
+/// The C-contiguous (n, K) array as a slice of rows, without copying.
+fn borrow_rows<'a, const K: usize, T: numpy::Element>(
+    array: &'a PyReadonlyArray2<'_, T>,
+) -> PyResult<&'a [[T; K]]> {
+    let columns = array.as_array().ncols();
+    if columns != K {
+        return Err(PyValueError::new_err(format!(
+            "expected {K} columns, got {columns}"
+        )));
+    }
+    let flat = array
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("array must be C-contiguous"))?;
+    let (rows, rest) = flat.as_chunks::<K>();
+    debug_assert!(rest.is_empty());
+    Ok(rows)
+}
+
 fn parse_method(name: &str) -> PyResult<Method> {
     match name {
         "etcm" => Ok(Method::Etcm),
@@ -60,12 +78,12 @@ fn to_i64<T: Copy + Into<i64>>(data: &[T]) -> Vec<i64> {
 }
 
 /// The mesh and its statistics as a dict of numpy arrays and numbers.
-fn conformed_to_dict<'py>(py: Python<'py>, out: Conformed) -> PyResult<Bound<'py, PyDict>> {
+fn conformed_to_dict<'py>(py: Python<'py>, mut out: Conformed) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item(
-        "vertices",
-        to_array2::<2, f64, f64>(&out.vertices).into_pyarray(py),
-    )?;
+    let n_vertices = out.vertices.len();
+    let flat_vertices = std::mem::take(&mut out.vertices).into_flattened();
+    let vertices = Array2::from_shape_vec((n_vertices, 2), flat_vertices).expect("shape matches");
+    d.set_item("vertices", vertices.into_pyarray(py))?;
     d.set_item(
         "triangles",
         to_array2::<3, u32, i64>(&out.triangles).into_pyarray(py),
@@ -140,14 +158,16 @@ fn conforming_delaunay<'py>(
     method: &str,
     max_steiner: Option<usize>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let pts = rows::<2, f64>(&points)?;
-    let segs = rows::<2, i64>(&segments)?;
+    // Borrow the numpy buffers as rows: a million points would otherwise be copied once
+    // more just to cross the boundary.
+    let pts = borrow_rows::<2, f64>(&points)?;
+    let segs = borrow_rows::<2, i64>(&segments)?;
     let options = Options {
         method: parse_method(method)?,
         max_steiner,
     };
     let out = py
-        .detach(|| tin_engine::conforming_delaunay(&pts, &segs, &options))
+        .detach(|| tin_engine::conforming_delaunay(pts, segs, &options))
         .map_err(EngineError)?;
     conformed_to_dict(py, out)
 }
