@@ -149,6 +149,7 @@ pub fn conforming_delaunay(
             .iter()
             .map(|&u| input_of(refiner.segment_of(u))),
     );
+    drop(refiner);
     let stats = Stats {
         duplicates_merged: kept.len().abs_diff(points.len()),
         crossings_noded: noded.crossings,
@@ -165,6 +166,9 @@ pub fn conforming_delaunay(
             output: 0.0,
         },
     };
+    // Topology is no longer needed: free it before the output copy to lower the peak.
+    tri.mesh.halfedges = Vec::new();
+    tri.mesh.vertex_edge = Vec::new();
     let mut out = Conformed {
         triangles: tri.mesh.real_triangles().collect(),
         vertices: tri.mesh.coords,
