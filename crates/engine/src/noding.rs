@@ -292,9 +292,20 @@ fn record_contact(found: &mut Contacts, pieces: &[Piece], ends: &[Ends], i: usiz
 
 /// Exact position -> lowest point index there, so a rounded crossing that lands on an
 /// existing point (or on an earlier crossing vertex) reuses it.
+///
+/// Crossing vertices are also snapped together within a few ulps: three segments through
+/// one point that no float can hold (such as (1/3, 1/3)) otherwise make two or three
+/// crossing vertices an ulp apart, and the chain along each segment then steps backwards
+/// by an ulp between them.
 struct PointIndex {
     at: FastMap<(u64, u64), u32>,
+    /// Crossing vertices by cell of side `snap`.
+    near: FastMap<(i64, i64), Vec<u32>>,
+    snap: f64,
 }
+
+/// Crossing vertices closer than this many ulps of the largest coordinate are one vertex.
+const SNAP_ULPS: f64 = 4.0;
 
 /// Position key; adding 0.0 folds -0.0 into 0.0, which compares equal.
 #[inline]
@@ -305,21 +316,56 @@ fn position_key(p: [f64; 2]) -> (u64, u64) {
 impl PointIndex {
     fn new(points: &[[f64; 2]]) -> Self {
         let mut at = fast_map_with_capacity(points.len());
+        let mut magnitude = f64::MIN_POSITIVE;
         for (i, &p) in points.iter().enumerate() {
             at.entry(position_key(p)).or_insert(i as u32);
+            magnitude = magnitude.max(p[0].abs()).max(p[1].abs());
         }
-        PointIndex { at }
+        let snap = SNAP_ULPS * f64::EPSILON * magnitude;
+        PointIndex {
+            at,
+            near: FastMap::default(),
+            snap,
+        }
+    }
+
+    fn cell(&self, x: [f64; 2]) -> (i64, i64) {
+        (
+            (x[0] / self.snap).floor() as i64,
+            (x[1] / self.snap).floor() as i64,
+        )
+    }
+
+    /// An earlier crossing vertex within `snap` of `x` (in both axes), lowest index first.
+    fn snapped(&self, x: [f64; 2], points: &[[f64; 2]]) -> Option<u32> {
+        let (cx, cy) = self.cell(x);
+        let close = |&&v: &&u32| {
+            let p = points[v as usize];
+            (p[0] - x[0]).abs() <= self.snap && (p[1] - x[1]).abs() <= self.snap
+        };
+        (cx - 1..=cx + 1)
+            .flat_map(|i| (cy - 1..=cy + 1).map(move |j| (i, j)))
+            .filter_map(|key| self.near.get(&key))
+            .flat_map(|list| list.iter().filter(close))
+            .min()
+            .copied()
     }
 
     /// The vertex at `x`, appended to `out.points` if there is none yet.
     fn vertex_at(&mut self, x: [f64; 2], parents: [u32; 2], out: &mut NodingResult) -> u32 {
-        let next = out.points.len() as u32;
-        let v = *self.at.entry(position_key(x)).or_insert(next);
-        if v == next {
-            out.points.push(x);
-            out.vertex_parents
-                .push([parents[0].min(parents[1]), parents[0].max(parents[1])]);
+        if let Some(&v) = self.at.get(&position_key(x)) {
+            return v;
         }
+        if let Some(v) = self.snapped(x, &out.points) {
+            return v;
+        }
+        let v = out.points.len() as u32;
+        self.at.insert(position_key(x), v);
+        let cell = self.cell(x);
+        self.near.entry(cell).or_default().push(v);
+        out.points.push(x);
+        out.vertex_parents
+            .push([parents[0].min(parents[1]), parents[0].max(parents[1])]);
         v
     }
 }
@@ -679,6 +725,30 @@ mod test {
         assert_eq!(r.segments, vec![[0, 4], [1, 4], [2, 4], [3, 4]]);
         assert_eq!(r.parent, vec![0, 0, 1, 1]);
         assert_eq!(r.vertex_parents, vec![[0, 1]]);
+    }
+
+    #[test]
+    fn three_segments_through_an_unrepresentable_point_share_one_vertex() {
+        // All three cross exactly at (1/3, 1/3), which no f64 holds; each pair rounds the
+        // crossing a little differently, and the snap must make them one vertex.
+        let points = [
+            [-1.0, -1.0],
+            [2.0, 2.0],
+            [1.0, 0.0],
+            [-1.0, 1.0],
+            [0.0, 1.0],
+            [1.0, -1.0],
+        ];
+        let r = node_segments(&points, &[[0, 1], [2, 3], [4, 5]]);
+        assert_eq!(
+            r.points.len(),
+            points.len() + 1,
+            "{:?}",
+            &r.points[points.len()..]
+        );
+        assert_eq!(r.segments.len(), 6);
+        let x = r.points[6];
+        assert!((x[0] - 1.0 / 3.0).abs() < 1e-15 && (x[1] - 1.0 / 3.0).abs() < 1e-15);
     }
 
     #[test]
