@@ -1,0 +1,31 @@
+# Convenience targets; CI runs `bash .ci/run`, which does all of this in a fresh venv.
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+
+.PHONY: ci venv dev test test-thorough lint rust-check
+
+ci:
+	bash .ci/run
+
+venv:
+	test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet "maturin>=1.7,<2" ruff
+
+# Build the extension in release mode and install it (with the test extras) into the venv.
+dev: venv
+	$(PY) -m pip install --quiet ".[test]"
+
+# -P keeps the source tree off sys.path, so the installed package (with _core) is tested.
+test:
+	$(PY) -P -m pytest tests -ra
+
+test-thorough:
+	HYPOTHESIS_PROFILE=thorough $(PY) -P -m pytest tests -ra
+
+lint:
+	$(VENV)/bin/ruff check tests tin_refine
+	cargo fmt --all -- --check
+	cargo clippy --workspace --all-targets -- -D warnings
+
+rust-check:
+	cargo test --workspace

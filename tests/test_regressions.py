@@ -1,0 +1,78 @@
+"""Regression inputs found by the property tests (hypothesis), kept as fixed cases.
+
+The engine runs in the suite's worker process (support.triangulate), so an engine that
+does not terminate fails the test after a generous limit (a liveness guard, not a timing
+assertion) instead of hanging the suite."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import support
+from support import assert_valid, triangulate
+
+import tin_refine
+
+CASES: dict[str, tuple[list[list[float]], list[list[int]]]] = {
+    # etcm did not terminate on this input (tin_refine 0.1.0 as of the first test run)
+    "km_lattice_noncrossing": (
+        [
+            [-200000.0, 211111.11111111112],
+            [-222222.22222222225, 244444.44444444444],
+            [-200000.0, 288888.8888888889],
+            [-200000.0, 266666.6666666666],
+            [-222222.22222222225, 288888.8888888889],
+            [-244444.44444444444, 222222.22222222222],
+            [-233333.33333333334, 277777.77777777775],
+            [-266666.6666666667, 277777.77777777775],
+            [-288888.8888888889, 255555.55555555556],
+            [-233333.33333333334, 266666.6666666666],
+            [-200000.0, 300000.0],
+            [-222222.22222222225, 300000.0],
+            [-255555.55555555556, 211111.11111111112],
+            [-244444.44444444444, 255555.55555555556],
+            [-222222.22222222225, 255555.55555555556],
+            [-244444.44444444444, 211111.11111111112],
+            [-222222.22222222225, 211111.11111111112],
+            [-300000.0, 244444.44444444444],
+            [-244444.44444444444, 200000.0],
+            [-277777.77777777775, 266666.6666666666],
+            [-255555.55555555556, 266666.6666666666],
+        ],
+        [[3, 12], [12, 19], [20, 11], [3, 9], [13, 3], [4, 13], [12, 15]],
+    ),
+    # etcm did not terminate on this input (tin_refine 0.1.0 as of the first test run)
+    "small_lattice_crossing": (
+        [
+            [0.0044444444444444444, 0.0],
+            [0.005555555555555556, 0.006666666666666666],
+            [0.008888888888888889, 0.0022222222222222222],
+            [0.01, 0.0011111111111111111],
+            [0.006666666666666666, 0.0044444444444444444],
+            [0.0022222222222222222, 0.01],
+            [0.01, 0.0],
+            [0.0077777777777777776, 0.003333333333333333],
+            [0.0044444444444444444, 0.005555555555555556],
+            [0.0011111111111111111, 0.008888888888888889],
+            [0.005555555555555556, 0.0044444444444444444],
+            [0.0011111111111111111, 0.0077777777777777776],
+            [0.005555555555555556, 0.0],
+            [0.0022222222222222222, 0.008888888888888889],
+            [0.003333333333333333, 0.0044444444444444444],
+            [0.008888888888888889, 0.0022222222222222222],
+        ],
+        [[12, 3], [6, 12], [8, 6], [7, 12], [2, 15], [0, 0], [15, 14], [1, 4], [5, 4], [0, 5]],
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_regression_case(method: str, case: str) -> None:
+    pts = np.array(CASES[case][0], dtype=np.float64)
+    segs = np.array(CASES[case][1], dtype=np.int64)
+    try:
+        tin = triangulate(pts, segs, method, max_steiner=5_000, timeout=30.0)
+    except tin_refine.SteinerBudgetError:
+        assert method != "etcm" and support.near_degenerate(pts, segs), "budget exceeded"
+        return
+    assert_valid(tin, pts, segs)
