@@ -329,6 +329,10 @@ impl PointIndex {
         }
     }
 
+    fn is_close(&self, p: [f64; 2], x: [f64; 2]) -> bool {
+        (p[0] - x[0]).abs() <= self.snap && (p[1] - x[1]).abs() <= self.snap
+    }
+
     fn cell(&self, x: [f64; 2]) -> (i64, i64) {
         (
             (x[0] / self.snap).floor() as i64,
@@ -339,10 +343,7 @@ impl PointIndex {
     /// An earlier crossing vertex within `snap` of `x` (in both axes), lowest index first.
     fn snapped(&self, x: [f64; 2], points: &[[f64; 2]]) -> Option<u32> {
         let (cx, cy) = self.cell(x);
-        let close = |&&v: &&u32| {
-            let p = points[v as usize];
-            (p[0] - x[0]).abs() <= self.snap && (p[1] - x[1]).abs() <= self.snap
-        };
+        let close = |&&v: &&u32| self.is_close(points[v as usize], x);
         (cx - 1..=cx + 1)
             .flat_map(|i| (cy - 1..=cy + 1).map(move |j| (i, j)))
             .filter_map(|key| self.near.get(&key))
@@ -442,8 +443,18 @@ fn split_at_crossings(
         let (pi, pj) = (&pieces[i as usize], &pieces[j as usize]);
         let ((p, q), (r, s)) = (endpoints(&out.points, pi), endpoints(&out.points, pj));
         let x = crossing_point(p, q, r, s);
-        let vertex = index.vertex_at(x, [pi.parent, pj.parent], out);
+        // A crossing that rounds onto (within a few ulps of) an end of either piece is that
+        // end: the other piece is then cut at it like at a T-junction. A new vertex there
+        // would sit just past the end and make the chain step backwards.
+        let near_end = [(pi.a, p), (pi.b, q), (pj.a, r), (pj.b, s)]
+            .into_iter()
+            .find(|&(_, e)| index.is_close(e, x))
+            .map(|(v, _)| v);
+        let vertex = near_end.unwrap_or_else(|| index.vertex_at(x, [pi.parent, pj.parent], out));
         for (k, piece) in [(i, pi), (j, pj)] {
+            if piece.a == vertex || piece.b == vertex {
+                continue;
+            }
             let along = along(&out.points, piece, x);
             cuts.push(Cut {
                 piece: k,
@@ -749,6 +760,31 @@ mod test {
         assert_eq!(r.segments.len(), 6);
         let x = r.points[6];
         assert!((x[0] - 1.0 / 3.0).abs() < 1e-15 && (x[1] - 1.0 / 3.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn crossing_rounding_next_to_an_end_snaps_to_it() {
+        // Lattice points scaled by 100/9: (3, 6)·c ends segment A and lies, up to rounding,
+        // on segment B, so the computed crossing falls an ulp from that end.
+        let c = 100.0 / 9.0;
+        let points = [
+            [6.0 * c, 9.0 * c],
+            [3.0 * c, 6.0 * c],
+            [0.0, 9.0 * c],
+            [5.0 * c, 4.0 * c],
+        ];
+        let r = node_segments(&points, &[[0, 1], [2, 3]]);
+        assert_eq!(
+            r.points.len(),
+            points.len(),
+            "no new vertex: {:?}",
+            &r.points[4..]
+        );
+        assert!(
+            r.segments.contains(&[1, 2]) && r.segments.contains(&[1, 3]),
+            "{:?}",
+            r.segments
+        );
     }
 
     #[test]
