@@ -152,7 +152,7 @@ pub fn conforming_delaunay(
     drop(refiner);
     let stats = Stats {
         duplicates_merged: kept.len().abs_diff(points.len()),
-        crossings_noded: noded.crossings,
+        crossings_noded: noded.crossings + noded.crossings_at_ends,
         noding_unresolved: noded.unresolved,
         zero_length_dropped: segments.len() - nonzero.len(),
         duplicate_segments_dropped: split.merged + noded.duplicate_segments,

@@ -45,6 +45,9 @@ pub struct NodingResult {
     pub vertex_parents: Vec<[u32; 2]>,
     /// Crossing vertices created. Splits at existing vertices (touches) are not counted.
     pub crossings: usize,
+    /// Proper crossings that rounded onto an end of one of the two pieces and were noded
+    /// there, without a new vertex.
+    pub crossings_at_ends: usize,
     /// Input segments dropped because both ends are the same index.
     pub zero_length: usize,
     /// Input segments dropped because the same pair was already given (either orientation).
@@ -450,6 +453,7 @@ fn split_at_crossings(
             .into_iter()
             .find(|&(_, e)| index.is_close(e, x))
             .map(|(v, _)| v);
+        out.crossings_at_ends += usize::from(near_end.is_some());
         let vertex = near_end.unwrap_or_else(|| index.vertex_at(x, [pi.parent, pj.parent], out));
         for (k, piece) in [(i, pi), (j, pj)] {
             if piece.a == vertex || piece.b == vertex {
