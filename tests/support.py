@@ -84,15 +84,18 @@ class _Worker:
     def call(self, points: Any, segments: Any, method: str, timeout: float, kw: Any) -> Any:
         if self.proc is None or not self.proc.is_alive():
             self._start()
-        self.conn.send((points, segments, method, kw))
-        if not self.conn.poll(timeout):
-            self.stop()
-            raise EngineHang(f"{method}: conforming_delaunay did not return within {timeout:.0f} s")
         try:
+            self.conn.send((points, segments, method, kw))
+            if not self.conn.poll(timeout):
+                self.stop()
+                raise EngineHang(
+                    f"{method}: conforming_delaunay did not return within {timeout:.0f} s"
+                )
             reply = self.conn.recv()
-        except EOFError:
+        except (EOFError, OSError):
+            code = self.proc.exitcode if self.proc is not None else None
             self.stop()
-            raise EnginePanic(f"{method}: the engine process died") from None
+            raise EnginePanic(f"{method}: the engine process died (exit code {code})") from None
         status = reply[0]
         if status == "ok":
             return reply[1]

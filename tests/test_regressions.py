@@ -14,6 +14,19 @@ from support import assert_valid, triangulate
 import tin_refine
 
 CASES: dict[str, tuple[list[list[float]], list[list[int]]]] = {
+    # Segment 0-3 crosses 2-4 one ulp before its endpoint 3 (which lies 1e-14 off 2-4):
+    # the crossing vertex lands 1 ulp from input point 3.  The exact checker accepts the
+    # mesh; tin_refine.validate reported segment 0 uncovered (found by the Debian leg).
+    "crossing_one_ulp_from_endpoint": (
+        [
+            [66.66666666666666, 100.0],
+            [0.0, 0.0],
+            [0.0, 100.0],
+            [33.33333333333333, 66.66666666666666],
+            [55.55555555555556, 44.44444444444444],
+        ],
+        [[0, 3], [2, 4]],
+    ),
     # etcm did not terminate on this input (tin_refine 0.1.0 as of the first test run)
     "km_lattice_noncrossing": (
         [

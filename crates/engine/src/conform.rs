@@ -121,8 +121,9 @@ pub fn conforming_delaunay(
     let budget = options
         .max_steiner
         .unwrap_or_else(|| default_budget(points.len(), segments.len()));
-    // Without crossing vertices the noded pieces are the split units already.
-    let no_new_vertices = n_crossing_vertices == 0;
+    // Without crossings the noded pieces are the split units already. A crossing noded at
+    // a piece's end (or at a new vertex) makes pieces that may run through other vertices.
+    let no_new_vertices = n_crossing_vertices == 0 && noded.crossings_at_ends == 0;
     let mut refiner = Refiner::new(
         &mut tri,
         &noded.segments,
