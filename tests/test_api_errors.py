@@ -233,3 +233,11 @@ def test_validation_report_fields() -> None:
 def test_quality_keys() -> None:
     q = tin_refine.quality(call(PTS, SEGS))
     assert {"aar_mean", "aar_min", "min_angle_deg", "n_triangles"} <= set(q)
+
+
+def test_empty_segments_of_the_wrong_shape_are_refused() -> None:
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    with pytest.raises(ValueError, match=r"segments must have shape \(M, 2\)"):
+        tin_refine.conforming_delaunay(pts, np.empty((0, 3), dtype=np.int64))
+    assert tin_refine.conforming_delaunay(pts, []).n_triangles == 1
+    assert tin_refine.conforming_delaunay(pts, np.empty((0, 2), dtype=np.int64)).n_triangles == 1

@@ -31,8 +31,8 @@ def _as_segments(segments: Any) -> np.ndarray:
     if segments is None:
         return np.empty((0, 2), dtype=np.int64)
     arr = np.asarray(segments)
-    if arr.size == 0:
-        return np.empty((0, 2), dtype=np.int64)
+    if arr.size == 0 and (arr.ndim == 1 or arr.shape[-1] == 2):
+        return np.empty((0, 2), dtype=np.int64)  # [] or a (0, 2) array
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise InputError(f"segments must have shape (M, 2), got {arr.shape}")
     if not np.issubdtype(arr.dtype, np.integer):
