@@ -17,25 +17,6 @@ impl From<EngineError> for PyErr {
     }
 }
 
-fn rows<const K: usize, T: Copy + numpy::Element>(
-    array: &PyReadonlyArray2<'_, T>,
-) -> PyResult<Vec<[T; K]>> {
-    let view = array.as_array();
-    if view.ncols() != K {
-        return Err(PyValueError::new_err(format!(
-            "expected {K} columns, got {}",
-            view.ncols()
-        )));
-    }
-    let flat = array
-        .as_slice()
-        .map_err(|_| PyValueError::new_err("array must be C-contiguous"))?;
-    Ok(flat
-        .chunks_exact(K)
-        .map(|c| std::array::from_fn(|i| c[i]))
-        .collect())
-}
-
 /// The C-contiguous (n, K) array as a slice of rows, without copying.
 fn borrow_rows<'a, const K: usize, T: numpy::Element>(
     array: &'a PyReadonlyArray2<'_, T>,
@@ -176,11 +157,11 @@ fn to_u32_rows<const K: usize>(
     array: &PyReadonlyArray2<'_, i64>,
     name: &str,
 ) -> PyResult<Vec<[u32; K]>> {
-    rows::<K, i64>(array)?
-        .into_iter()
+    borrow_rows::<K, i64>(array)?
+        .iter()
         .map(|r| {
             let mut o = [0u32; K];
-            for (slot, x) in o.iter_mut().zip(r) {
+            for (slot, &x) in o.iter_mut().zip(r) {
                 *slot = u32::try_from(x).map_err(|_| {
                     PyValueError::new_err(format!("{name} holds {x}, not a vertex index"))
                 })?;
@@ -201,7 +182,7 @@ fn validate<'py>(
     segments: PyReadonlyArray2<'py, i64>,
     duplicate_of: PyReadonlyArray1<'py, i64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let verts = rows::<2, f64>(&vertices)?;
+    let verts = borrow_rows::<2, f64>(&vertices)?;
     let tris = to_u32_rows::<3>(&triangles, "triangles")?;
     let edges = to_u32_rows::<2>(&constraint_edges, "constraint_edges")?;
     let segs = to_u32_rows::<2>(&segments, "segments")?;
@@ -216,7 +197,7 @@ fn validate<'py>(
         ));
     }
     let r =
-        py.detach(|| tin_engine::validate::validate(&verts, &tris, &edges, n_input, &segs, &dup));
+        py.detach(|| tin_engine::validate::validate(verts, &tris, &edges, n_input, &segs, &dup));
     let d = PyDict::new(py);
     d.set_item("is_valid", r.is_valid())?;
     d.set_item("n_vertices", r.n_vertices)?;
