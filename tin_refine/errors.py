@@ -36,3 +36,13 @@ class ValidationError(TinRefineError, RuntimeError):
     def __init__(self, message: str, *, report: Any = None) -> None:
         super().__init__(message)
         self.report = report
+
+
+class SurveyError(InputError):
+    """A survey input file is unusable; the message is one line naming the file, the
+    layer and, where it applies, the feature: ``"a.gpkg:lines: feature 7: breakline has
+    fewer than two vertices"``."""
+
+
+class OutputError(TinRefineError, OSError):
+    """An output cannot be written (exists without ``--overwrite``, is an input, ...)."""
