@@ -18,7 +18,7 @@ import numpy as np
 LINE_KINDS = ("breakline", "contour", "coastline", "land", "boundary")
 
 #: Vertex source codes (``SurfaceTin.source``), in this order.
-VERTEX_SOURCES = ("sounding", "breakline", "coastline", "steiner")
+VERTEX_SOURCES = ("sounding", "breakline", "coastline", "steiner", "boundary")
 
 
 @dataclass(frozen=True)
