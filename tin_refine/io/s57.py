@@ -1,10 +1,66 @@
-"""Reading soundings and lines from S-57 chart cells (GDAL's S57 driver via pyogrio)."""
+"""Reading soundings and lines from S-57 chart cells (GDAL's S57 driver via pyogrio).
+
+:func:`read_chart` gives a cell's survey inputs as :class:`~tin_refine.survey.Points` /
+:class:`~tin_refine.survey.Lines` (elevation positive up, so a charted depth d is z = -d);
+:func:`read_soundings` and :func:`read_lines` are the raw lon/lat/depth arrays. The
+horizontal CRS of S-57 is always WGS 84 (EPSG:4326).
+"""
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+
+from ..survey import Lines, Points
+
+#: S-57 attribute VERDAT / DSPM SDAT and VDAT codes (IHO S-57 Appendix A, attribute 187).
+VERTICAL_DATUMS = {
+    1: "MLWS",
+    2: "MLLWS",
+    3: "MSL",
+    4: "LLW",
+    5: "MLW",
+    6: "LLWS",
+    7: "AMLWS",
+    8: "ISLW",
+    9: "LWS",
+    10: "ALAT",
+    11: "NLLW",
+    12: "MLLW",
+    13: "LW",
+    14: "AMLW",
+    15: "AMLLW",
+    16: "MHW",
+    17: "MHWS",
+    18: "HW",
+    19: "AMSL",
+    20: "HWS",
+    21: "MHHW",
+    22: "ESLW",
+    23: "LAT",
+    24: "local datum",
+    25: "IGLD 1985",
+    26: "MWL",
+    27: "LLWLT",
+    28: "HHWLT",
+    29: "NHHW",
+    30: "HAT",
+}
+
+#: What :func:`read_chart` reads: S-57 object class → (line kind or "soundings", Z field).
+#: Soundings and contours carry depths (z = -depth); the coastline, land and dredged-area
+#: outlines are 2-D (Z NaN: the pipeline gives the coast its Z, the channel edge takes Z
+#: from the surface).
+CHART_LAYERS = {
+    "SOUNDG": ("soundings", "DEPTH"),
+    "DEPCNT": ("contour", "VALDCO"),
+    "COALNE": ("coastline", None),
+    "LNDARE": ("land", None),
+    "DRGARE": ("breakline", None),
+}
 
 # SPLIT_MULTIPOINT gives one feature per sounding; ADD_SOUNDG_DEPTH adds its depth field.
 # RETURN_LINKAGES off and UPDATES=APPLY are the defaults; updates .001… beside the .000
@@ -81,3 +137,70 @@ def _linework(geom):
     if kind in (5, 6, 7):  # Multi*, collection
         return [ring for part in shapely.get_parts(geom) for ring in _linework(part)]
     return []
+
+
+def chart_datums(path: str | Path) -> dict[str, str | None]:
+    """The cell's datums from its DSPM record: ``sounding_datum`` (SDAT, the datum of
+    depths: soundings, contours, dredged depths) and ``vertical_datum`` (VDAT, the datum of
+    heights such as coastline elevations), as short names (``"MLLW"``), None if absent."""
+    resolved = Path(path).resolve()
+    return dict(_chart_datums(str(resolved), resolved.stat().st_mtime_ns))
+
+
+@functools.lru_cache(maxsize=16)
+def _chart_datums(path: str, _mtime: int) -> tuple[tuple[str, str | None], ...]:
+    import pyogrio
+
+    try:
+        meta, _, _, data = pyogrio.raw.read(path, layer="DSID", read_geometry=False)
+    except (RuntimeError, OSError, ValueError):  # no DSID: no datum; readers report the rest
+        return (("sounding_datum", None), ("vertical_datum", None))
+    fields = [str(f) for f in meta["fields"]]
+
+    def code(name: str) -> str | None:
+        if name not in fields or len(data[fields.index(name)]) == 0:
+            return None
+        value = data[fields.index(name)][0]
+        try:
+            return VERTICAL_DATUMS.get(int(value), f"S-57 datum {int(value)}")
+        except (TypeError, ValueError):
+            return None
+
+    return (("sounding_datum", code("DSPM_SDAT")), ("vertical_datum", code("DSPM_VDAT")))
+
+
+def vertical_datum(path: str | Path) -> str | None:
+    """The datum the cell's depths refer to (DSPM SDAT; 12 → ``"MLLW"``), for the readers.
+
+    Depths in S-57 are reduced to the sounding datum; VDAT is the datum of heights
+    (US4MD81M: SDAT 12 = MLLW, VDAT 16 = MHW). Only depths become Z here, so SDAT is the
+    datum of every Z read from a cell; VDAT is the fallback when SDAT is absent.
+    """
+    datums = chart_datums(path)
+    return datums["sounding_datum"] or datums["vertical_datum"]
+
+
+def read_chart(
+    path: str | Path, layers: tuple[str, ...] | None = None
+) -> dict[str, Points | Lines]:
+    """The survey inputs of a chart cell, by S-57 object class (see :data:`CHART_LAYERS`):
+    ``SOUNDG`` soundings (z = -depth), ``DEPCNT`` contours (kind ``contour``, z = -VALDCO),
+    ``COALNE`` coastline (kind ``coastline``, Z NaN), ``LNDARE`` land rings (kind ``land``)
+    and ``DRGARE`` dredged-area outlines (kind ``breakline``, 2-D). Classes the cell lacks
+    are left out. Vertical datum: :func:`vertical_datum`; CRS EPSG:4326."""
+    from . import layers as layer_io
+    from .vector import read_lines as vector_lines
+    from .vector import read_points as vector_points
+
+    names = set(layer_io.layer_names(Path(path)))
+    out: dict[str, Points | Lines] = {}
+    for name in layers or tuple(CHART_LAYERS):
+        kind, z_field = CHART_LAYERS[name]
+        if name not in names:
+            continue
+        spec = f"{path}:{name}"
+        if kind == "soundings":
+            out[name] = vector_points(spec, z_field=z_field, z_positive="down")
+        else:
+            out[name] = vector_lines(spec, kind, z_field=z_field, z_positive="down")
+    return out

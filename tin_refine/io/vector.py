@@ -1,0 +1,386 @@
+"""Soundings and lines from OGR vector layers (pyogrio → numpy, shapely 2 for the parts).
+
+No Python loop runs over features: geometries come as one WKB array, shapely splits
+multi-parts and polygon rings with ``return_index`` so every vertex keeps its feature id,
+and Z comes from the geometry or from one field column.
+
+Sign rule (``z_positive``): ``Points.z`` / ``Lines.z`` are elevations, positive up. Z from
+a field named like depth (``depth``, ``DEPTH``, ``dpt``, ``VALSOU``, ``VALDCO``, ``DRVAL1``,
+``sounding`` …) is taken as positive down unless ``z_positive`` says otherwise; Z from the
+geometry or from any other field has no conventional sign, so ``z_positive`` must be given.
+A 2-D breakline, coastline or ring has Z = NaN and needs no sign.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SurveyError
+from ..survey import LINE_KINDS, Lines, Points
+from . import layers
+
+# shapely.get_type_id codes.
+_POINT, _LINESTRING, _LINEARRING, _POLYGON = 0, 1, 2, 3
+_MULTIPOINT, _MULTILINESTRING, _MULTIPOLYGON = 4, 5, 6
+_TYPE_NAMES = {
+    0: "Point",
+    1: "LineString",
+    2: "LinearRing",
+    3: "Polygon",
+    4: "MultiPoint",
+    5: "MultiLineString",
+    6: "MultiPolygon",
+    7: "GeometryCollection",
+}
+_POINT_TYPES = (_POINT, _MULTIPOINT)
+_LINE_TYPES = (_LINESTRING, _LINEARRING, _MULTILINESTRING)
+_AREA_TYPES = (_POLYGON, _MULTIPOLYGON)
+
+#: The S-57 object class read when a chart cell is given without a layer.
+S57_DEFAULT_LAYERS = {
+    "soundings": "SOUNDG",
+    "contour": "DEPCNT",
+    "coastline": "COALNE",
+    "land": "LNDARE",
+    "breakline": "DRGARE",
+}
+
+
+@dataclass
+class _Layer:
+    """One layer read: geometries, feature ids and the one field asked for."""
+
+    path: Path
+    name: str
+    source: str
+    fields: list[str]
+    geoms: np.ndarray
+    fid: np.ndarray
+    values: np.ndarray | None
+    crs: str | None
+    s57: bool
+
+
+def read_points(
+    spec: str | Path,
+    *,
+    z_field: str | None = None,
+    z_positive: str | None = None,
+    vertical_datum: str | None = None,
+    assume_crs: str | None = None,
+) -> Points:
+    """Soundings of a point layer (``"FILE"`` or ``"FILE:LAYER"``) as :class:`Points`.
+
+    Z comes from ``z_field`` when named; else from the layer's depth-like field when it has
+    one (positive down by default); else from the geometry (``z_positive`` required).
+    MultiPoints are split, every sounding keeping its feature id. Text files (``.xyz``,
+    ``.csv`` …) go to :func:`tin_refine.io.xyz.read_xyz`; S-57 cells default to ``SOUNDG``.
+    ``assume_crs`` is used when the file states no CRS (the file's own CRS wins).
+    """
+    _check_sign(z_positive)
+    path, layer_name = layers.parse_spec(spec)
+    if layers.is_text(path):
+        from . import xyz
+
+        return xyz.read_xyz(
+            path,
+            z_field=z_field,
+            z_positive=z_positive,
+            vertical_datum=vertical_datum,
+            assume_crs=assume_crs,
+        )
+    fields, name = _layer_fields(path, layer_name, S57_DEFAULT_LAYERS["soundings"])
+    where = layers.source_name(path, name)
+    z_from = _points_z_source(fields, z_field, where)
+    layer = _read(path, name, z_from, assume_crs)
+    _check_geometries(layer, _POINT_TYPES, "soundings need points")
+    coords, index = _coordinates(layer.geoms)
+    if z_from is None:
+        z = coords[:, 2]
+        if np.isnan(z).all():
+            raise SurveyError(
+                f"{where}: points have no Z; name a field with --z-field (fields: {_names(fields)})"
+            )
+    else:
+        z = layer.values[index]
+    fid = layer.fid[index]
+    z = _apply_sign(z, z_from, z_positive, where)
+    _check_finite_z(z, fid, where)
+    return Points(
+        xy=np.ascontiguousarray(coords[:, :2]),
+        z=np.ascontiguousarray(z),
+        fid=fid,
+        source=where,
+        crs=layer.crs,
+        vertical_datum=vertical_datum or _chart_datum(layer),
+    )
+
+
+def read_lines(
+    spec: str | Path,
+    kind: str,
+    *,
+    z_field: str | None = None,
+    z_positive: str | None = None,
+    vertical_datum: str | None = None,
+    assume_crs: str | None = None,
+) -> Lines:
+    """Polylines of a layer as :class:`Lines` of ``kind`` (one of ``LINE_KINDS``).
+
+    LineStrings and MultiLineStrings, 2-D or 3-D; Polygons give their rings (exterior and
+    holes). ``land`` and ``boundary`` need areas (or closed lines). Z: ``z_field`` when
+    named; a contour takes its depth-like field (``VALDCO``, ``depth`` …) or else its
+    geometry Z; other kinds take geometry Z when the geometry has it and are 2-D (Z NaN)
+    otherwise. S-57 cells default to the layer of the kind (``DEPCNT``, ``COALNE``,
+    ``LNDARE``, ``DRGARE``) and skip features of other primitives (a LNDARE point).
+    """
+    _check_sign(z_positive)
+    if kind not in LINE_KINDS:
+        raise SurveyError(f"{spec}: unknown line kind {kind!r} (kinds: {', '.join(LINE_KINDS)})")
+    path, layer_name = layers.parse_spec(spec)
+    if layers.is_text(path):
+        raise SurveyError(f"{path}: a text file holds soundings, not {kind} lines")
+    fields, name = _layer_fields(path, layer_name, S57_DEFAULT_LAYERS.get(kind))
+    where = layers.source_name(path, name)
+    z_from = _lines_z_source(fields, z_field, kind, where)
+    layer = _read(path, name, z_from, assume_crs)
+    allowed = _LINE_TYPES + _AREA_TYPES
+    _check_geometries(layer, allowed, f"{kind} needs lines or polygons")
+    pieces, piece_feature = _linework(layer, kind, where)
+    coords, index = _coordinates(pieces)
+    counts = np.bincount(index, minlength=len(pieces))
+    _check_vertex_counts(counts, layer.fid[piece_feature], kind, where)
+    parts = np.zeros(len(pieces) + 1, dtype=np.int64)
+    np.cumsum(counts, out=parts[1:])
+    fid_per_part = layer.fid[piece_feature]
+    vertex_fid = fid_per_part[index]
+    if z_from is None:
+        z = coords[:, 2]  # NaN for 2-D geometries
+        if kind == "contour" and np.isnan(z).all():
+            raise SurveyError(
+                f"{where}: contour has no Z; name its depth field with --z-field "
+                f"(fields: {_names(fields)})"
+            )
+    else:
+        z = layer.values[piece_feature][index]
+    # A 2-D line keeps Z = NaN (the pipeline gives it Z); any Z it does carry needs a sign.
+    if z_from is not None or not np.isnan(z).all():
+        z = _apply_sign(z, z_from, z_positive, where)
+        _check_finite_z(z, vertex_fid, where)
+    return Lines(
+        xy=np.ascontiguousarray(coords[:, :2]),
+        z=np.ascontiguousarray(z),
+        parts=parts,
+        fid=np.ascontiguousarray(fid_per_part),
+        kind=kind,
+        source=where,
+        crs=layer.crs,
+        vertical_datum=vertical_datum or _chart_datum(layer),
+    )
+
+
+# --- layer access -------------------------------------------------------------------------
+
+
+def _layer_fields(path: Path, layer: str | None, s57_default: str | None) -> tuple[list[str], str]:
+    import pyogrio
+
+    default = s57_default if layers.is_s57(path) else None
+    name = layers.choose_layer(path, layer, default)
+    try:
+        info = pyogrio.read_info(str(path), layer=name, **layers.open_options(path))
+    except layers.GDAL_ERRORS as exc:
+        where = layers.source_name(path, name)
+        raise SurveyError(f"{where}: unreadable layer: {layers._one_line(exc)}") from None
+    if info["geometry_type"] is None:
+        raise SurveyError(f"{layers.source_name(path, name)}: layer has no geometry")
+    return [str(f) for f in info["fields"]], name
+
+
+def _read(path: Path, name: str, z_field: str | None, assume_crs: str | None) -> _Layer:
+    import pyogrio
+    import shapely
+
+    where = layers.source_name(path, name)
+    try:
+        meta, fid, wkb, data = pyogrio.raw.read(
+            str(path),
+            layer=name,
+            columns=[z_field] if z_field else [],
+            return_fids=True,
+            **layers.open_options(path),
+        )
+    except layers.GDAL_ERRORS as exc:
+        raise SurveyError(f"{where}: unreadable layer: {layers._one_line(exc)}") from None
+    if len(wkb) == 0:
+        raise SurveyError(f"{where}: layer is empty")
+    fid = np.asarray(fid, dtype=np.int64)
+    try:
+        geoms = shapely.from_wkb(wkb)
+    except shapely.errors.GEOSException:
+        _report_bad_wkb(wkb, fid, where)
+        raise
+    values = None
+    if z_field:
+        try:
+            values = np.asarray(data[0], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise SurveyError(f"{where}: field {z_field!r} is not numeric") from None
+    crs = layers.crs_string(meta["crs"]) if meta["crs"] else assume_crs
+    return _Layer(
+        path,
+        name,
+        where,
+        [str(f) for f in meta["fields"]],
+        geoms,
+        fid,
+        values,
+        crs,
+        layers.is_s57(path),
+    )
+
+
+def _report_bad_wkb(wkb: np.ndarray, fid: np.ndarray, where: str) -> None:
+    """Name the first feature GEOS could not read; a one-vertex line is the usual one."""
+    import shapely
+
+    parsed = shapely.from_wkb(wkb, on_invalid="ignore")
+    given = np.array([w is not None for w in wkb], dtype=bool)  # error path only
+    bad = np.flatnonzero(given & shapely.is_missing(parsed))
+    if len(bad) == 0:
+        return
+    first = int(bad[0])
+    blob = bytes(wkb[first])
+    order = "<" if blob[:1] == b"\x01" else ">"
+    geometry_type = int(np.frombuffer(blob[1:5], dtype=f"{order}u4")[0]) % 1000
+    if geometry_type in (2, 5):
+        raise SurveyError(f"{where}: feature {fid[first]}: line has fewer than two vertices")
+    raise SurveyError(f"{where}: feature {fid[first]}: unreadable geometry")
+
+
+def _check_geometries(layer: _Layer, allowed: tuple[int, ...], need: str) -> None:
+    """Null/empty or wrong-type geometries are refused, naming the first feature; an S-57
+    layer instead drops features of other primitives (an object class may be point, line
+    or area, e.g. a LNDARE islet drawn as a point)."""
+    import shapely
+
+    types = shapely.get_type_id(layer.geoms)  # -1 for None
+    wrong = ~np.isin(types, allowed)
+    if layer.s57 and wrong.any():
+        keep = ~wrong
+        layer.geoms, layer.fid = layer.geoms[keep], layer.fid[keep]
+        if layer.values is not None:
+            layer.values = layer.values[keep]
+        if len(layer.geoms) == 0:
+            raise SurveyError(f"{layer.source}: layer has no features of the needed type ({need})")
+        types = types[keep]
+        wrong = wrong[keep]
+    if wrong.any():
+        first = int(np.flatnonzero(wrong)[0])
+        kind = _TYPE_NAMES.get(int(types[first]), "no geometry")
+        raise SurveyError(f"{layer.source}: feature {layer.fid[first]}: geometry is {kind}; {need}")
+    empty = shapely.is_empty(layer.geoms)
+    if empty.any() and allowed == _POINT_TYPES:
+        first = int(np.flatnonzero(empty)[0])
+        raise SurveyError(f"{layer.source}: feature {layer.fid[first]}: empty geometry")
+
+
+def _linework(layer: _Layer, kind: str, where: str) -> tuple[np.ndarray, np.ndarray]:
+    """Simple lines and rings of every feature, and the feature index of each."""
+    import shapely
+
+    singles, feature = shapely.get_parts(layer.geoms, return_index=True)
+    types = shapely.get_type_id(singles)
+    is_area = types == _POLYGON
+    lines, line_feature = singles[~is_area], feature[~is_area]
+    if kind in ("land", "boundary") and len(lines):
+        start = shapely.get_point(lines, 0)
+        end = shapely.get_point(lines, -1)
+        open_ = ~shapely.equals_exact(start, end, tolerance=0.0) & ~shapely.is_empty(lines)
+        if open_.any():
+            first = layer.fid[line_feature[np.flatnonzero(open_)[0]]]
+            raise SurveyError(
+                f"{where}: feature {first}: {kind} needs polygons or closed lines; "
+                "this line is open"
+            )
+    rings, ring_of = shapely.get_rings(singles[is_area], return_index=True)
+    ring_feature = feature[is_area][ring_of]
+    # Keep each feature's pieces together and in order: lines first, then rings, by feature.
+    pieces = np.concatenate([lines, rings])
+    piece_feature = np.concatenate([line_feature, ring_feature])
+    order = np.argsort(piece_feature, kind="stable")
+    return pieces[order], piece_feature[order]
+
+
+def _coordinates(geoms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    import shapely
+
+    coords, index = shapely.get_coordinates(geoms, include_z=True, return_index=True)
+    return np.asarray(coords, dtype=np.float64), np.asarray(index, dtype=np.int64)
+
+
+# --- Z and sign ---------------------------------------------------------------------------
+
+
+def _points_z_source(fields: list[str], z_field: str | None, where: str) -> str | None:
+    """The field Z comes from (None: the geometry)."""
+    if z_field is not None:
+        return layers.find_field(fields, z_field, where)
+    return layers.pick_depth_field(fields)
+
+
+def _lines_z_source(fields: list[str], z_field: str | None, kind: str, where: str) -> str | None:
+    if z_field is not None:
+        return layers.find_field(fields, z_field, where)
+    if kind == "contour":
+        return layers.pick_depth_field(fields)
+    return None
+
+
+def _check_sign(z_positive: str | None) -> None:
+    if z_positive not in (None, "up", "down"):
+        raise SurveyError(f"z_positive must be 'up' or 'down', not {z_positive!r}")
+
+
+def _apply_sign(
+    z: np.ndarray, z_from: str | None, z_positive: str | None, where: str
+) -> np.ndarray:
+    """Elevation positive up from the stored values (see the module's sign rule)."""
+    if z_positive is None:
+        if z_from is not None and layers.is_depth_name(z_from):
+            z_positive = "down"
+        else:
+            what = "the geometry" if z_from is None else f"field {z_from!r}"
+            raise SurveyError(
+                f"{where}: Z from {what} has no stated sign; pass --z-positive up or down"
+            )
+    return 0.0 - z if z_positive == "down" else z.copy()  # 0.0 - z: no -0.0 elevations
+
+
+def _check_finite_z(z: np.ndarray, fid: np.ndarray, where: str) -> None:
+    bad = ~np.isfinite(z)
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        raise SurveyError(f"{where}: feature {fid[first]}: Z is NaN ({int(bad.sum())} values)")
+
+
+def _check_vertex_counts(counts: np.ndarray, fid: np.ndarray, kind: str, where: str) -> None:
+    short = counts < 2
+    if short.any():
+        first = int(np.flatnonzero(short)[0])
+        raise SurveyError(f"{where}: feature {fid[first]}: {kind} has fewer than two vertices")
+
+
+def _chart_datum(layer: _Layer) -> str | None:
+    if not layer.s57:
+        return None
+    from . import s57
+
+    return s57.vertical_datum(str(layer.path))
+
+
+def _names(fields: list[str]) -> str:
+    return ", ".join(fields) if fields else "none"
