@@ -1,38 +1,24 @@
-"""The ``tin-refine`` command line.
-
-Subcommands are verbs. Data and ``--json`` summaries go to stdout, logs to stderr. Exit
-codes: 0 ok, 1 failure, 2 usage. Outputs are written to a temporary file beside the target
-and renamed into place; an existing output is replaced only with ``--overwrite``, and an
-input is never overwritten.
-"""
+"""``tin-refine triangulate``: points and segments from an .npz file, a TIN out."""
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import sys
 import tempfile
 import time
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from . import api
-from .errors import TinRefineError
-from .quality import quality as tin_quality
-from .validation import validate
+from .. import api
+from ..io.atomic import check_output
+from ..quality import quality as tin_quality
+from ..validation import validate
+from .common import CliError, add_output_flags
 
 
-class CliError(Exception):
-    """A failure to report as one line (exit code 1)."""
-
-
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="tin-refine", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
+def add_parser(sub: Any) -> None:
     tri = sub.add_parser(
         "triangulate",
         help="conforming Delaunay TIN of points and segments from an .npz file",
@@ -53,12 +39,16 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="validate the TIN with exact predicates; fail if invalid",
     )
-    tri.add_argument("--report", type=Path, help="write the JSON summary to this file")
-    tri.add_argument("--json", action="store_true", help="print the JSON summary to stdout")
-    tri.add_argument("--overwrite", action="store_true", help="replace an existing output")
-    tri.add_argument("-q", "--quiet", action="store_true", help="no log lines on stderr")
-    tri.add_argument("-v", "--verbose", action="store_true", help="tracebacks on error")
-    return parser
+    add_output_flags(tri)
+    tri.set_defaults(run=run, done=done)
+
+
+def done(args: argparse.Namespace, summary: dict[str, Any]) -> str:
+    return (
+        f"{summary['points_read']} points, {summary['segments_read']} segments "
+        f"-> {summary['triangles']} triangles, {summary['steiner_added']} Steiner points "
+        f"({args.method}, {summary['timings']['total']:.3f} s) -> {args.output}"
+    )
 
 
 def _load_npz(path: Path) -> dict[str, np.ndarray]:
@@ -74,16 +64,6 @@ def _load_npz(path: Path) -> dict[str, np.ndarray]:
     return arrays
 
 
-def _check_output(output: Path, inputs: Sequence[Path], overwrite: bool) -> None:
-    for source in inputs:
-        if source.exists() and output.exists() and os.path.samefile(source, output):
-            raise CliError(f"{output}: is an input; refusing to overwrite it")
-    if output.exists() and not overwrite:
-        raise CliError(f"{output}: exists (use --overwrite to replace it)")
-    if not output.parent.exists():
-        raise CliError(f"{output.parent}: output folder does not exist")
-
-
 def write_npz_atomic(output: Path, arrays: dict[str, np.ndarray]) -> None:
     """Writes to a temporary file beside ``output`` and renames it into place, so a
     failure never leaves a partial file under the output's name."""
@@ -97,8 +77,8 @@ def write_npz_atomic(output: Path, arrays: dict[str, np.ndarray]) -> None:
         raise
 
 
-def _triangulate(args: argparse.Namespace) -> dict[str, Any]:
-    _check_output(args.output, [args.input], args.overwrite)
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    check_output(args.output, [args.input], args.overwrite)
     data = _load_npz(args.input)
     points, segments = data["points"], data.get("segments")
     started = time.perf_counter()
@@ -137,37 +117,3 @@ def _triangulate(args: argparse.Namespace) -> dict[str, Any]:
         arrays["input_z"] = np.asarray(data["z"], dtype=np.float64)
     write_npz_atomic(args.output, arrays)
     return summary
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = _parser()
-    args = parser.parse_args(argv)
-    try:
-        summary = _triangulate(args)
-    except (CliError, TinRefineError, ValueError, OSError) as exc:
-        if args.verbose:
-            raise
-        print(f"tin-refine: error: {exc}", file=sys.stderr)
-        return 1
-    except Exception as exc:  # a bug: still one line unless --verbose
-        if args.verbose:
-            raise
-        print(f"tin-refine: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 1
-    text = json.dumps(summary, indent=2)
-    if args.report:
-        args.report.write_text(text + "\n")
-    if args.json:
-        print(text)
-    if not args.quiet:
-        print(
-            f"tin-refine: {summary['points_read']} points, {summary['segments_read']} segments "
-            f"-> {summary['triangles']} triangles, {summary['steiner_added']} Steiner points "
-            f"({args.method}, {summary['timings']['total']:.3f} s) -> {args.output}",
-            file=sys.stderr,
-        )
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,0 +1,517 @@
+"""From a :class:`Survey` to a :class:`SurfaceTin`: the hydrographic rules around the engine.
+
+Stages, each timed and reported:
+
+1. **merge** soundings closer than the merge tolerance by the merge rule (default: the
+   shoalest survives, for safety of navigation), and snap line vertices to a sounding
+   within the tolerance (the measured depth wins over a digitised line);
+2. **engine**: the conforming Delaunay triangulation of soundings and line vertices with
+   the lines as constraints (noding of crossing lines happens there);
+3. **z**: every vertex gets an elevation: soundings as measured, line vertices from their
+   own Z, coastline vertices ``coast_z``, 2-D line vertices from the soundings' surface,
+   Steiner points linear along their constraint (or from the surface);
+4. **domain**: land removed by flood fill over edges that are not coastline, land or
+   boundary constraints; the outside of a survey boundary removed; long triangles on the
+   outer hull trimmed when ``max_edge`` is given.
+
+Only numpy and the compiled core are used here, so the QGIS plugin can run the same
+pipeline inside QGIS's Python.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from . import api, kernels
+from .errors import InputError, SurveyError, TinRefineError
+from .quality import quality
+from .survey import LINE_KINDS, VERTEX_SOURCES, Lines, SurfaceTin, Survey
+from .validation import validate
+
+MERGE_RULES = ("shoal", "deep", "mean", "first")
+STEINER_Z = ("linear", "surface")
+
+_KIND = {name: code for code, name in enumerate(LINE_KINDS)}
+_SOURCE = {name: code for code, name in enumerate(VERTEX_SOURCES)}
+# Lines whose edges separate water from land (the flood fill does not cross them).
+_BARRIER_KINDS = ("coastline", "land", "boundary")
+# Which vertex source a line kind gives its vertices.
+_SOURCE_OF_KIND = {
+    "breakline": "breakline",
+    "contour": "breakline",
+    "coastline": "coastline",
+    "land": "coastline",
+    "boundary": "boundary",
+}
+
+Progress = Callable[[str, float], None]
+
+
+class Cancelled(TinRefineError):
+    """The caller's ``cancel`` callback asked the build to stop between stages."""
+
+
+@dataclass(frozen=True)
+class BuildOptions:
+    """Options of :func:`build_tin` (the CLI's flags of the same names)."""
+
+    merge_tolerance: float = 0.01
+    merge_rule: str = "shoal"
+    coast_z: float = 0.0
+    steiner_z: str = "linear"
+    max_edge: float | None = None
+    method: str = "etcm"
+    max_steiner: int | None = None
+    check: bool = False  # validate the engine's TIN with exact predicates (slow on millions)
+
+    def __post_init__(self) -> None:
+        if not (self.merge_tolerance >= 0 and np.isfinite(self.merge_tolerance)):
+            raise InputError(f"merge tolerance must be >= 0, got {self.merge_tolerance}")
+        if self.merge_rule not in MERGE_RULES:
+            raise InputError(f"merge rule must be one of {MERGE_RULES}, got {self.merge_rule!r}")
+        if self.steiner_z not in STEINER_Z:
+            raise InputError(f"steiner z must be one of {STEINER_Z}, got {self.steiner_z!r}")
+        if self.max_edge is not None and not self.max_edge > 0:
+            raise InputError(f"max edge must be > 0, got {self.max_edge}")
+        if not np.isfinite(self.coast_z):
+            raise InputError(f"coast z must be finite, got {self.coast_z}")
+
+
+@dataclass
+class _Stage:
+    """Times the stages and relays progress and cancellation."""
+
+    progress: Progress | None
+    cancel: Callable[[], bool] | None
+    timings: dict[str, float]
+
+    def run(self, name: str, fn: Callable[[], Any]) -> Any:
+        if self.cancel is not None and self.cancel():
+            raise Cancelled(f"cancelled before stage {name}")
+        if self.progress is not None:
+            self.progress(name, 0.0)
+        start = time.perf_counter()
+        out = fn()
+        self.timings[name] = time.perf_counter() - start
+        if self.progress is not None:
+            self.progress(name, 1.0)
+        return out
+
+
+@dataclass
+class _Soundings:
+    xy: np.ndarray
+    z: np.ndarray
+    n_read: int
+    n_merged: int
+
+
+@dataclass
+class _Constraints:
+    """Line vertices (after snapping and merging) and the segments between them."""
+
+    xy: np.ndarray  # (L, 2) new vertices, appended after the soundings
+    z: np.ndarray  # (L,) own Z, NaN if none
+    source: np.ndarray  # (L,) uint8 vertex source
+    segments: np.ndarray  # (M, 2) indices into [soundings, line vertices]
+    kind: np.ndarray  # (M,) uint8 line kind
+    n_snapped: int
+    n_zero_length: int
+
+
+def build_tin(
+    survey: Survey,
+    options: BuildOptions | None = None,
+    *,
+    progress: Progress | None = None,
+    cancel: Callable[[], bool] | None = None,
+) -> SurfaceTin:
+    """Conforming Delaunay TIN with Z of ``survey``, land removed.
+
+    ``progress(stage, fraction)`` is called at the start and end of each stage;
+    ``cancel()`` is polled between stages and raises :class:`Cancelled` when true.
+    """
+    opts = options or BuildOptions()
+    timings: dict[str, float] = {}
+    stage = _Stage(progress, cancel, timings)
+    total_start = time.perf_counter()
+
+    snd = stage.run("merge", lambda: _merge_soundings(survey, opts))
+    lines = stage.run("snap", lambda: _collect_lines(survey, snd, opts))
+    points = np.concatenate([snd.xy, lines.xy]) if len(lines.xy) else snd.xy
+    tin = stage.run("engine", lambda: _triangulate(survey, points, lines, opts))
+    valid = None
+    if opts.check:
+        valid = stage.run(
+            "check", lambda: validate(tin, points, lines.segments, raise_on_error=True).is_valid
+        )
+    z, source = stage.run("z", lambda: _vertex_z(tin, snd, lines, opts))
+    keep, domain = stage.run("domain", lambda: _domain(survey, tin, lines, len(snd.z), opts))
+    surface = _compact(survey, tin, z, source, lines, keep)
+    timings["total"] = time.perf_counter() - total_start
+
+    n_snd = len(snd.z)
+    used = np.zeros(tin.n_vertices, dtype=bool)
+    used[tin.triangles[keep].ravel()] = True
+    report = {
+        "soundings_read": snd.n_read,
+        "soundings_merged": snd.n_merged,
+        "soundings_outside_domain": int(n_snd - used[:n_snd].sum()),
+        "merge_tolerance": opts.merge_tolerance,
+        "merge_rule": opts.merge_rule,
+        "line_vertices_snapped": lines.n_snapped,
+        "zero_length_segments_dropped": lines.n_zero_length,
+        "constraint_segments": len(lines.segments),
+        "steiner_added": int(tin.n_steiner),
+        "crossing_vertices": int(tin.n_crossing_vertices),
+        "vertices": surface.n_vertices,
+        "triangles": surface.n_triangles,
+        **domain,
+        "method": opts.method,
+        "valid": valid,
+        "crs": survey.crs,
+        "vertical_datum": survey.vertical_datum,
+        "z_convention": "elevation positive up; depth = -z",
+        "engine_stats": tin.stats,
+        "timings": {**timings, "engine_stages": tin.timings},
+        "quality": quality(surface),  # type: ignore[arg-type]
+        "notes": list(survey.notes),
+    }
+    return replace(surface, report=report)
+
+
+# --- stage 1: soundings and lines ---------------------------------------------------------
+
+
+def _merge_soundings(survey: Survey, opts: BuildOptions) -> _Soundings:
+    if not survey.soundings or survey.n_soundings == 0:
+        raise SurveyError("no soundings: the survey needs at least three soundings")
+    xy = np.concatenate([np.asarray(p.xy, dtype=np.float64) for p in survey.soundings])
+    z = np.concatenate([np.asarray(p.z, dtype=np.float64) for p in survey.soundings])
+    n = len(z)
+    # Leaders are created in this order, so the first of a cluster in it survives.
+    if opts.merge_rule == "shoal":
+        order = np.argsort(-z, kind="stable")
+    elif opts.merge_rule == "deep":
+        order = np.argsort(z, kind="stable")
+    else:
+        order = np.arange(n)
+    leader_sorted = kernels.merge_close(np.ascontiguousarray(xy[order]), opts.merge_tolerance)
+    leader = order[leader_sorted]  # leader of each point of `order`, as an original index
+    cluster_of = np.empty(n, dtype=np.int64)
+    cluster_of[order] = leader
+    leaders = np.flatnonzero(cluster_of == np.arange(n))  # kept, in input order
+    kept_z = z[leaders]
+    if opts.merge_rule == "mean":
+        slot = np.searchsorted(leaders, cluster_of)
+        sums = np.bincount(slot, weights=z, minlength=len(leaders))
+        counts = np.bincount(slot, minlength=len(leaders))
+        kept_z = sums / counts
+    return _Soundings(xy[leaders], kept_z, n, n - len(leaders))
+
+
+def _collect_lines(survey: Survey, snd: _Soundings, opts: BuildOptions) -> _Constraints:
+    layers = [line for line in survey.lines if line.n_parts > 0]
+    n_snd = len(snd.z)
+    if not layers:
+        empty = np.empty((0, 2))
+        return _Constraints(
+            empty,
+            np.empty(0),
+            np.empty(0, np.uint8),
+            np.empty((0, 2), np.int64),
+            np.empty(0, np.uint8),
+            0,
+            0,
+        )
+    xy = np.concatenate([np.asarray(ln.xy, dtype=np.float64) for ln in layers])
+    z = np.concatenate([np.asarray(ln.z, dtype=np.float64) for ln in layers])
+    kind = np.concatenate([np.full(len(ln.xy), _KIND[ln.kind], np.uint8) for ln in layers])
+    tol = opts.merge_tolerance
+
+    # A line vertex within the tolerance of a sounding becomes that sounding.
+    snapped = kernels.nearest_within(snd.xy, np.ascontiguousarray(xy), tol)
+    free = np.flatnonzero(snapped < 0)
+    # Free line vertices within the tolerance of each other become one (shared ends of
+    # lines digitised separately); the first in input order is kept.
+    leader_free = free[kernels.merge_close(np.ascontiguousarray(xy[free]), tol)]
+    index = np.empty(len(xy), dtype=np.int64)
+    index[snapped >= 0] = snapped[snapped >= 0]
+    kept = np.flatnonzero(leader_free == free)
+    new_index = np.full(len(xy), -1, dtype=np.int64)
+    new_index[free[kept]] = n_snd + np.arange(len(kept))
+    index[free] = new_index[leader_free]
+
+    # A kept vertex takes the first own Z of its cluster; a coastline vertex without
+    # one gets coast_z; the rest (2-D lines) stay NaN for the surface.
+    kept_xy = xy[free[kept]]
+    kept_z = np.full(len(kept), np.nan)
+    kept_source = np.full(len(kept), _SOURCE["breakline"], np.uint8)
+    slot = index[free] - n_snd
+    members = free[np.argsort(slot, kind="stable")]
+    member_slot = index[members] - n_snd
+    has_z = ~np.isnan(z[members])
+    first_z = np.unique(member_slot[has_z], return_index=True)
+    kept_z[first_z[0]] = z[members[has_z][first_z[1]]]
+    coast = np.isin(kind[members], [_KIND["coastline"], _KIND["land"]])
+    coast_slots = np.unique(member_slot[coast])
+    still_nan = coast_slots[np.isnan(kept_z[coast_slots])]
+    kept_z[still_nan] = opts.coast_z
+    # Source: coastline beats boundary beats breakline for a vertex shared by lines.
+    for name in ("breakline", "boundary", "coastline"):
+        kinds = [_KIND[k] for k, src in _SOURCE_OF_KIND.items() if src == name]
+        kept_source[np.unique(member_slot[np.isin(kind[members], kinds)])] = _SOURCE[name]
+
+    segments, seg_kind = [], []
+    offset = 0
+    for ln in layers:
+        parts = np.asarray(ln.parts, dtype=np.int64)
+        idx = index[offset : offset + len(ln.xy)]
+        starts = np.arange(parts[0], parts[-1] - 1)
+        # Consecutive vertices of one part form a segment; the last vertex of a part does
+        # not link to the next part's first.
+        is_last = np.zeros(len(ln.xy), dtype=bool)
+        is_last[parts[1:] - 1] = True
+        starts = starts[~is_last[starts]]
+        segments.append(np.stack([idx[starts], idx[starts + 1]], axis=1))
+        seg_kind.append(np.full(len(starts), _KIND[ln.kind], np.uint8))
+        offset += len(ln.xy)
+    segs = np.concatenate(segments)
+    kinds = np.concatenate(seg_kind)
+    nonzero = segs[:, 0] != segs[:, 1]
+    return _Constraints(
+        kept_xy,
+        kept_z,
+        kept_source,
+        np.ascontiguousarray(segs[nonzero]),
+        kinds[nonzero],
+        int((snapped >= 0).sum()),
+        int((~nonzero).sum()),
+    )
+
+
+# --- stage 2: the engine --------------------------------------------------------------------
+
+
+def _triangulate(survey: Survey, points: np.ndarray, lines: _Constraints, opts: BuildOptions):
+    try:
+        return api.conforming_delaunay(
+            points, lines.segments, method=opts.method, max_steiner=opts.max_steiner
+        )
+    except InputError as exc:
+        names = ", ".join(p.source for p in survey.soundings)
+        raise SurveyError(f"{names}: {exc}") from None
+
+
+# --- stage 3: z -----------------------------------------------------------------------------
+
+
+def _surface(xy: np.ndarray, z: np.ndarray, queries: np.ndarray) -> np.ndarray:
+    """Linear interpolation on the Delaunay TIN of (xy, z); outside its hull, the value
+    at the nearest point of the hull."""
+    if len(queries) == 0:
+        return np.empty(0)
+    dt = api.delaunay(xy)
+    values, _ = kernels.interpolate(dt.vertices, dt.triangles, z, queries, outside="nearest")
+    return values
+
+
+def _vertex_z(tin: Any, snd: _Soundings, lines: _Constraints, opts: BuildOptions):
+    n_snd = len(snd.z)
+    n_input = tin.n_input
+    z = np.empty(tin.n_vertices)
+    z[:n_snd] = snd.z
+    z[n_snd:n_input] = lines.z
+    source = np.empty(tin.n_vertices, dtype=np.uint8)
+    source[:n_snd] = _SOURCE["sounding"]
+    source[n_snd:n_input] = lines.source
+    source[n_input:] = _SOURCE["steiner"]
+
+    missing = np.flatnonzero(np.isnan(z[:n_input]))
+    z[missing] = _surface(snd.xy, snd.z, tin.vertices[missing])
+
+    added = np.arange(n_input, tin.n_vertices)
+    if opts.steiner_z == "surface":
+        z[added] = _surface(tin.vertices[:n_input], z[:n_input], tin.vertices[added])
+    elif len(added):
+        seg = lines.segments[tin.added_vertex_segment]
+        a, b = seg[:, 0], seg[:, 1]
+        pa, pb = tin.vertices[a], tin.vertices[b]
+        d = pb - pa
+        t = ((tin.vertices[added] - pa) * d).sum(axis=1) / (d * d).sum(axis=1)
+        t = np.clip(t, 0.0, 1.0)
+        za, zb = z[a], z[b]
+        # Written so that equal end heights (a depth contour) give exactly that height.
+        z[added] = np.where(za == zb, za, za + t * (zb - za))
+    return z, source
+
+
+# --- stage 4: domain ------------------------------------------------------------------------
+
+
+def _domain(survey: Survey, tin: Any, lines: _Constraints, n_snd: int, opts: BuildOptions):
+    """Which triangles are water (kept), and the counts for the report."""
+    triangles = tin.triangles
+    n_tri = len(triangles)
+    keep = np.ones(n_tri, dtype=bool)
+    counts: dict[str, int] = {}
+    edge_kind = lines.kind[tin.constraint_edge_segment]
+    barrier = np.isin(edge_kind, [_KIND[k] for k in _BARRIER_KINDS])
+    land_layers = survey.lines_of("land")
+    coast_layers = survey.lines_of("coastline")
+    boundary_layers = survey.lines_of("boundary")
+    if (land_layers or coast_layers or boundary_layers) and n_tri:
+        regions = kernels.triangle_regions(triangles, tin.constraint_edges[barrier])
+        n_regions = int(regions.max()) + 1
+        rep = _region_representatives(tin.vertices, triangles, regions, n_regions)
+        land = np.zeros(n_regions, dtype=bool)
+        if land_layers:
+            land |= _inside_any(rep, land_layers)
+        if coast_layers:
+            barrier_vertex = np.zeros(tin.n_vertices, dtype=bool)
+            barrier_vertex[tin.constraint_edges[barrier].ravel()] = True
+            holds = (triangles < n_snd) & ~barrier_vertex[triangles]
+            wet = np.zeros(n_regions, dtype=bool)
+            wet[regions[holds.any(axis=1)]] = True
+            land |= ~wet
+        outside = np.zeros(n_regions, dtype=bool)
+        if boundary_layers:
+            outside = ~_inside_any(rep, boundary_layers)
+        keep = ~(land | outside)[regions]
+        counts["regions"] = n_regions
+        counts["triangles_removed_land"] = int(land[regions].sum())
+        counts["triangles_removed_outside_boundary"] = int((outside & ~land)[regions].sum())
+    if opts.max_edge is not None and n_tri:
+        before = int(keep.sum())
+        keep = _trim_long_hull_triangles(tin, keep, opts.max_edge)
+        counts["triangles_removed_max_edge"] = before - int(keep.sum())
+    if n_tri and not keep.any():
+        raise SurveyError("no water left: every triangle was removed as land or outside")
+    return keep, counts
+
+
+def _region_representatives(vertices, triangles, regions, n_regions) -> np.ndarray:
+    """One point strictly inside each region: the centroid of its largest triangle, which
+    keeps the point far from the region's (barrier) edges."""
+    p = vertices[triangles]
+    area = np.abs(
+        (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
+        - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0])
+    )
+    order = np.lexsort((-area, regions))
+    first = order[np.searchsorted(regions[order], np.arange(n_regions))]
+    return p[first].mean(axis=1)
+
+
+def _inside_any(points: np.ndarray, layers: list[Lines]) -> np.ndarray:
+    """Even-odd inside test of each point against the polygons (one per feature) of the
+    ring layers; True when inside any polygon."""
+    inside = np.zeros(len(points), dtype=bool)
+    for ln in layers:
+        parts = np.asarray(ln.parts)
+        xy = np.asarray(ln.xy, dtype=np.float64)
+        is_last = np.zeros(len(xy), dtype=bool)
+        is_last[parts[1:] - 1] = True
+        starts = np.flatnonzero(~is_last)
+        a, b = xy[starts], xy[starts + 1]
+        part_of = np.searchsorted(parts, starts, side="right") - 1
+        _, feature = np.unique(np.asarray(ln.fid)[part_of], return_inverse=True)
+        n_feat = int(feature.max()) + 1 if len(feature) else 0
+        for lo in range(0, len(points), 256):
+            q = points[lo : lo + 256]
+            qx, qy = q[:, :1], q[:, 1:2]
+            straddle = (a[:, 1] > qy) != (b[:, 1] > qy)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x_cross = a[:, 0] + (qy - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+            hits = straddle & (qx < x_cross)
+            per_feature = np.zeros((len(q), max(n_feat, 1)), dtype=np.int64)
+            for f in range(n_feat):
+                per_feature[:, f] = hits[:, feature == f].sum(axis=1)
+            inside[lo : lo + 256] |= (per_feature % 2 == 1).any(axis=1)
+    return inside
+
+
+def _neighbours(triangles: np.ndarray) -> np.ndarray:
+    """(T, 3) index of the triangle across edge k (opposite vertex k), -1 on the boundary."""
+    n = len(triangles)
+    a = triangles[:, [1, 2, 0]].ravel()
+    b = triangles[:, [2, 0, 1]].ravel()
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    order = np.lexsort((hi, lo))
+    same = (lo[order][1:] == lo[order][:-1]) & (hi[order][1:] == hi[order][:-1])
+    nb = np.full(3 * n, -1, dtype=np.int64)
+    first, second = order[:-1][same], order[1:][same]
+    nb[first] = second // 3
+    nb[second] = first // 3
+    return nb.reshape(n, 3)
+
+
+def _trim_long_hull_triangles(tin: Any, keep: np.ndarray, max_edge: float) -> np.ndarray:
+    """Peels triangles off the outer boundary while their boundary edge is longer than
+    ``max_edge`` and is not a constraint edge."""
+    tri = tin.triangles
+    nb = _neighbours(tri)
+    keep = keep.copy()
+    p = tin.vertices
+    constraint = {(int(u), int(v)) for u, v in tin.constraint_edges}
+
+    def long_open_edge(t: int) -> bool:
+        for k in range(3):
+            n = nb[t, k]
+            if n >= 0 and keep[n]:
+                continue
+            u, v = int(tri[t, (k + 1) % 3]), int(tri[t, (k + 2) % 3])
+            if (min(u, v), max(u, v)) in constraint:
+                continue
+            if np.hypot(*(p[u] - p[v])) > max_edge:
+                return True
+        return False
+
+    open_side = (nb < 0) | ~keep[np.maximum(nb, 0)]
+    frontier = [int(t) for t in np.flatnonzero(keep & open_side.any(axis=1))]
+    while frontier:
+        nxt = []
+        for t in frontier:
+            if keep[t] and long_open_edge(t):
+                keep[t] = False
+                nxt.extend(int(n) for n in nb[t] if n >= 0 and keep[n])
+        frontier = nxt
+    return keep
+
+
+# --- output ---------------------------------------------------------------------------------
+
+
+def _compact(survey, tin, z, source, lines: _Constraints, keep) -> SurfaceTin:
+    """Keeps the water triangles and the vertices they use, renumbered in order."""
+    triangles = tin.triangles[keep]
+    used = np.zeros(tin.n_vertices, dtype=bool)
+    used[triangles.ravel()] = True
+    new = np.cumsum(used) - 1
+    edges = tin.constraint_edges
+    kinds = lines.kind[tin.constraint_edge_segment] if len(edges) else np.empty(0, np.uint8)
+    # A constraint edge survives when it is an edge of a kept triangle.
+    kept_edges = _edges_of(triangles)
+    a, b = edges[:, 0], edges[:, 1]
+    key = a * tin.n_vertices + b
+    on_kept = np.isin(key, kept_edges[:, 0] * tin.n_vertices + kept_edges[:, 1])
+    return SurfaceTin(
+        vertices=np.ascontiguousarray(tin.vertices[used]),
+        z=z[used],
+        source=source[used],
+        triangles=new[triangles],
+        constraint_edges=new[edges[on_kept]],
+        constraint_kind=kinds[on_kept].astype(np.uint8),
+        crs=survey.crs,
+        vertical_datum=survey.vertical_datum,
+    )
+
+
+def _edges_of(triangles: np.ndarray) -> np.ndarray:
+    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    return np.unique(np.sort(e, axis=1), axis=0)
