@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 import surface_checks as sc
+
 from tin_refine.errors import InputError, SurveyError
 from tin_refine.pipeline import BuildOptions, Cancelled, build_tin
 from tin_refine.survey import LINE_KINDS, VERTEX_SOURCES, Lines, Points, Survey
