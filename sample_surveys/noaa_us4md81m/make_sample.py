@@ -16,7 +16,22 @@ around Cove Point, projected to WGS 84 / UTM zone 18N (EPSG:32618). Arrays:
   ``segment_kind`` (M,) uint8 with the same codes as ``source``.
 
 Lines are clipped to the box by keeping the runs of consecutive vertices inside it.
-Deterministic: the same cell gives the same bytes.
+
+Also writes ``cove_point.gpkg``: the same kind of cut as a survey *file*, in the chart's
+own CRS (EPSG:4326, lon/lat, so the reader's CRS → UTM path is exercised), over a box
+reaching further north (``GPKG_BOX_LONLAT``, 17 km × 44 km) so that it holds two dredged
+channels (Parker Creek and Fishing Creek); no DRGARE falls inside the npz box. Layers:
+
+- ``soundings`` Point, field ``depth`` (metres below MLLW, positive down);
+- ``coastline`` LineString (COALNE runs inside the box);
+- ``contours`` LineString, field ``valdco`` (metres, positive down);
+- ``channels`` Polygon (DRGARE wholly inside the box), fields ``drval1``, ``drval2``
+  (metres, positive down) and ``objnam``;
+- ``land`` Polygon (LNDARE clipped to the box; islets charted as points are left out).
+
+Each layer's metadata states ``vertical_datum=MLLW`` and ``z_positive=down``.
+Deterministic: the same cell gives the same bytes (GPKG timestamps are pinned with
+``OGR_CURRENT_DATE`` to the cell's issue date).
 """
 
 from __future__ import annotations
@@ -27,12 +42,95 @@ from pathlib import Path
 import numpy as np
 
 BOX_LONLAT = (-76.56, 38.40, -76.36, 38.56)  # lon_min, lat_min, lon_max, lat_max
+GPKG_BOX_LONLAT = (-76.56, 38.40, -76.36, 38.80)
 LAYERS = ((1, "COALNE", None), (2, "DEPCNT", "VALDCO"), (3, "DRGARE", "DRVAL1"))
+ISSUE_DATE = "2025-09-23T00:00:00Z"  # edition 31, update 3 of the cell
+LAYER_METADATA = {
+    "vertical_datum": "MLLW",
+    "z_positive": "down",
+    "source": "NOAA ENC US4MD81M, edition 31 update 3",
+    "terms": "not an official NOAA ENC; NOT FOR NAVIGATION; see README.md",
+}
 
 
-def _inside(lonlat: np.ndarray) -> np.ndarray:
-    x0, y0, x1, y1 = BOX_LONLAT
+def _inside(lonlat: np.ndarray, box: tuple[float, float, float, float] = BOX_LONLAT) -> np.ndarray:
+    x0, y0, x1, y1 = box
     return (lonlat[:, 0] >= x0) & (lonlat[:, 0] <= x1) & (lonlat[:, 1] >= y0) & (lonlat[:, 1] <= y1)
+
+
+def _inside_runs(
+    run: np.ndarray, box: tuple[float, float, float, float]
+) -> list[np.ndarray]:
+    """The runs of two or more consecutive vertices of ``run`` inside ``box``."""
+    keep = _inside(run, box)
+    cuts = np.flatnonzero(np.diff(keep.astype(np.int8))) + 1
+    pieces = np.split(np.arange(len(run)), cuts)
+    return [run[ids] for ids in pieces if keep[ids[0]] and len(ids) >= 2]
+
+
+def write_gpkg(cell: str, out: Path) -> None:
+    """``cove_point.gpkg`` (see the module docstring), replacing any earlier one."""
+    import pyogrio
+    import pyogrio.raw
+    import shapely
+
+    from tin_refine.io import s57
+
+    box = GPKG_BOX_LONLAT
+    pyogrio.set_gdal_config_options({"OGR_CURRENT_DATE": ISSUE_DATE})
+    out.unlink(missing_ok=True)
+
+    def write(layer, geoms, geometry_type, fields=None):
+        fields = fields or {}
+        pyogrio.raw.write(
+            str(out),
+            shapely.to_wkb(geoms),
+            list(fields.values()),
+            list(fields),
+            layer=layer,
+            driver="GPKG",
+            geometry_type=geometry_type,
+            crs="EPSG:4326",
+            append=out.exists(),
+            layer_metadata=LAYER_METADATA,
+        )
+
+    snd = s57.read_soundings(cell)
+    snd = snd[_inside(snd[:, :2], box)]
+    write("soundings", shapely.points(snd[:, :2]), "Point", {"depth": snd[:, 2]})
+    for layer, name, field in (("coastline", "COALNE", None), ("contours", "DEPCNT", "VALDCO")):
+        lines = s57.read_lines(cell, name, field)
+        geoms, values = [], []
+        for start, stop, value in zip(lines.parts[:-1], lines.parts[1:], lines.values):
+            for piece in _inside_runs(lines.vertices[start:stop], box):
+                geoms.append(shapely.linestrings(piece))
+                values.append(value)
+        attrs = {"valdco": np.asarray(values, dtype=np.float64)} if field else {}
+        write(layer, np.asarray(geoms, dtype=object), "LineString", attrs)
+    meta, _, wkb, data = pyogrio.raw.read(cell, layer="DRGARE")
+    names = list(meta["fields"])
+    channels = shapely.from_wkb(wkb)
+    inside = shapely.within(channels, shapely.box(*box))
+    write(
+        "channels",
+        channels[inside],
+        "Polygon",
+        {
+            "drval1": np.asarray(data[names.index("DRVAL1")], dtype=np.float64)[inside],
+            "drval2": np.asarray(data[names.index("DRVAL2")], dtype=np.float64)[inside],
+            "objnam": np.asarray(
+                [v or "" for v in data[names.index("OBJNAM")][inside]], dtype=object
+            ),
+        },
+    )
+    _, _, wkb, _ = pyogrio.raw.read(cell, layer="LNDARE")
+    land = shapely.from_wkb(wkb)
+    land = land[shapely.get_type_id(land) == 3]  # areas; LNDARE islets may be points
+    land = shapely.clip_by_rect(land[shapely.intersects(land, shapely.box(*box))], *box)
+    land = shapely.get_parts(land[~shapely.is_empty(land)])
+    land = land[shapely.get_type_id(land) == 3]
+    write("land", land, "Polygon")
+    print(f"wrote {out}: {out.stat().st_size} bytes")
 
 
 def main(cell: str) -> None:
@@ -79,6 +177,7 @@ def main(cell: str) -> None:
         z_positive=np.array("down"),
     )
     print(f"wrote {out}: {offset} points, {sum(len(s) for s in segments)} segments")
+    write_gpkg(cell, out.with_name("cove_point.gpkg"))
 
 
 if __name__ == "__main__":
