@@ -92,7 +92,8 @@ def read_points(
             vertical_datum=vertical_datum,
             assume_crs=assume_crs,
         )
-    fields, name = _layer_fields(path, layer_name, S57_DEFAULT_LAYERS["soundings"])
+    fields, name, stated = _layer_fields(path, layer_name, S57_DEFAULT_LAYERS["soundings"])
+    z_positive = z_positive or stated.get("z_positive")
     where = layers.source_name(path, name)
     z_from = _points_z_source(fields, z_field, where)
     layer = _read(path, name, z_from, assume_crs)
@@ -115,7 +116,7 @@ def read_points(
         fid=fid,
         source=where,
         crs=layer.crs,
-        vertical_datum=vertical_datum or _chart_datum(layer),
+        vertical_datum=vertical_datum or stated.get("vertical_datum") or _chart_datum(layer),
     )
 
 
@@ -143,7 +144,8 @@ def read_lines(
     path, layer_name = layers.parse_spec(spec)
     if layers.is_text(path):
         raise SurveyError(f"{path}: a text file holds soundings, not {kind} lines")
-    fields, name = _layer_fields(path, layer_name, S57_DEFAULT_LAYERS.get(kind))
+    fields, name, stated = _layer_fields(path, layer_name, S57_DEFAULT_LAYERS.get(kind))
+    z_positive = z_positive or stated.get("z_positive")
     where = layers.source_name(path, name)
     z_from = _lines_z_source(fields, z_field, kind, where)
     layer = _read(path, name, z_from, assume_crs)
@@ -178,26 +180,38 @@ def read_lines(
         kind=kind,
         source=where,
         crs=layer.crs,
-        vertical_datum=vertical_datum or _chart_datum(layer),
+        vertical_datum=vertical_datum or stated.get("vertical_datum") or _chart_datum(layer),
     )
 
 
 # --- layer access -------------------------------------------------------------------------
 
 
-def _layer_fields(path: Path, layer: str | None, s57_default: str | None) -> tuple[list[str], str]:
+def _layer_fields(
+    path: Path, layer: str | None, s57_default: str | None
+) -> tuple[list[str], str, dict[str, str]]:
+    """Field names and name of the layer to read, and what its metadata states about Z.
+
+    A layer may state its own ``vertical_datum`` and ``z_positive`` (``up``/``down``) as
+    layer metadata (GeoPackage metadata, as the bundled samples do); an argument given by
+    the caller wins over them.
+    """
     import pyogrio
 
     default = s57_default if layers.is_s57(path) else None
     name = layers.choose_layer(path, layer, default)
+    where = layers.source_name(path, name)
     try:
         info = pyogrio.read_info(str(path), layer=name, **layers.open_options(path))
     except layers.GDAL_ERRORS as exc:
-        where = layers.source_name(path, name)
         raise SurveyError(f"{where}: unreadable layer: {layers._one_line(exc)}") from None
     if info["geometry_type"] is None:
-        raise SurveyError(f"{layers.source_name(path, name)}: layer has no geometry")
-    return [str(f) for f in info["fields"]], name
+        raise SurveyError(f"{where}: layer has no geometry")
+    metadata = {str(k).lower(): str(v) for k, v in (info.get("layer_metadata") or {}).items()}
+    stated = {k: metadata[k] for k in ("vertical_datum", "z_positive") if metadata.get(k)}
+    if stated.get("z_positive") not in (None, "up", "down"):
+        raise SurveyError(f"{where}: layer metadata z_positive={stated['z_positive']!r}")
+    return [str(f) for f in info["fields"]], name, stated
 
 
 def _read(path: Path, name: str, z_field: str | None, assume_crs: str | None) -> _Layer:
