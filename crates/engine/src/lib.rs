@@ -2,16 +2,19 @@
 //!
 //! Pure Rust, no Python, no GDAL: every function here is a function of plain arrays.
 //! See `ARCHITECTURE.md` at the repository root for how the modules depend on each other.
+pub mod cluster;
 pub mod conform;
 pub mod error;
 pub mod etcm;
 pub mod hash;
 pub mod input;
 pub mod insert;
+pub mod interp;
 pub mod mesh;
 pub mod noding;
 pub mod order;
 pub mod predicates;
+pub mod regions;
 pub mod triangulate;
 pub mod validate;
 
