@@ -58,9 +58,7 @@ def _inside(lonlat: np.ndarray, box: tuple[float, float, float, float] = BOX_LON
     return (lonlat[:, 0] >= x0) & (lonlat[:, 0] <= x1) & (lonlat[:, 1] >= y0) & (lonlat[:, 1] <= y1)
 
 
-def _inside_runs(
-    run: np.ndarray, box: tuple[float, float, float, float]
-) -> list[np.ndarray]:
+def _inside_runs(run: np.ndarray, box: tuple[float, float, float, float]) -> list[np.ndarray]:
     """The runs of two or more consecutive vertices of ``run`` inside ``box``."""
     keep = _inside(run, box)
     cuts = np.flatnonzero(np.diff(keep.astype(np.int8))) + 1

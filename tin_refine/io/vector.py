@@ -148,7 +148,7 @@ def read_lines(
     z_positive = z_positive or stated.get("z_positive")
     where = layers.source_name(path, name)
     z_from = _lines_z_source(fields, z_field, kind, where)
-    layer = _read(path, name, z_from, assume_crs)
+    layer = _read(path, name, z_from, assume_crs, kind)
     allowed = _LINE_TYPES + _AREA_TYPES
     _check_geometries(layer, allowed, f"{kind} needs lines or polygons")
     pieces, piece_feature = _linework(layer, kind, where)
@@ -214,7 +214,9 @@ def _layer_fields(
     return [str(f) for f in info["fields"]], name, stated
 
 
-def _read(path: Path, name: str, z_field: str | None, assume_crs: str | None) -> _Layer:
+def _read(
+    path: Path, name: str, z_field: str | None, assume_crs: str | None, what: str = "line"
+) -> _Layer:
     import pyogrio
     import shapely
 
@@ -235,7 +237,7 @@ def _read(path: Path, name: str, z_field: str | None, assume_crs: str | None) ->
     try:
         geoms = shapely.from_wkb(wkb)
     except shapely.errors.GEOSException:
-        _report_bad_wkb(wkb, fid, where)
+        _report_bad_wkb(wkb, fid, where, what)
         raise
     values = None
     if z_field:
@@ -257,7 +259,7 @@ def _read(path: Path, name: str, z_field: str | None, assume_crs: str | None) ->
     )
 
 
-def _report_bad_wkb(wkb: np.ndarray, fid: np.ndarray, where: str) -> None:
+def _report_bad_wkb(wkb: np.ndarray, fid: np.ndarray, where: str, what: str) -> None:
     """Name the first feature GEOS could not read; a one-vertex line is the usual one."""
     import shapely
 
@@ -271,7 +273,7 @@ def _report_bad_wkb(wkb: np.ndarray, fid: np.ndarray, where: str) -> None:
     order = "<" if blob[:1] == b"\x01" else ">"
     geometry_type = int(np.frombuffer(blob[1:5], dtype=f"{order}u4")[0]) % 1000
     if geometry_type in (2, 5):
-        raise SurveyError(f"{where}: feature {fid[first]}: line has fewer than two vertices")
+        raise SurveyError(f"{where}: feature {fid[first]}: {what} has fewer than two vertices")
     raise SurveyError(f"{where}: feature {fid[first]}: unreadable geometry")
 
 
