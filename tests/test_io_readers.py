@@ -664,3 +664,45 @@ def test_real_cell_layers_by_s57_name() -> None:
     assert info["DEPCNT"]["z_range"]["max"] == pytest.approx(36.5)
     with pytest.raises(SurveyError, match=r"no layer 'NOPE'"):
         vector.read_points(f"{cell}:NOPE")
+
+
+def test_point_wkb_fast_path_matches_shapely(tmp_path: Path) -> None:
+    rng = np.random.default_rng(5)
+    xyz_values = rng.uniform(-1e3, 1e3, (50, 3))
+    for geometry_type, include_z in (("Point Z", True), ("Point", False)):
+        path = tmp_path / f"p{include_z}.gpkg"
+        geoms = shapely.points(xyz_values if include_z else xyz_values[:, :2])
+        write_layer(
+            path,
+            "p",
+            [],
+            {"depth": xyz_values[:, 2]},
+            geometry_type=geometry_type,
+            wkb=list(shapely.to_wkb(geoms)),
+        )
+        fast = vector.read_points(path, z_field="depth")
+        np.testing.assert_array_equal(fast.xy, xyz_values[:, :2])
+        np.testing.assert_array_equal(fast.z, -xyz_values[:, 2])
+        np.testing.assert_array_equal(fast.fid, np.arange(1, 51))
+    # A layer mixing points and multipoints takes the shapely path and says the same.
+    mixed = tmp_path / "mixed.gpkg"
+    write_layer(
+        mixed, "p", ["POINT Z (1 2 3)", "MULTIPOINT Z ((4 5 6), (7 8 9))"], geometry_type="Unknown"
+    )
+    points = vector.read_points(mixed, z_positive="up")
+    np.testing.assert_array_equal(points.xy, [[1, 2], [4, 5], [7, 8]])
+    np.testing.assert_array_equal(points.fid, [1, 2, 2])
+
+
+def test_empty_point_names_the_feature(tmp_path: Path) -> None:
+    path = tmp_path / "ep.gpkg"
+    write_layer(
+        path,
+        "p",
+        ["POINT (1 2)", "POINT EMPTY"],
+        {"depth": np.array([1.0, 2.0])},
+        geometry_type="Point",
+    )
+    with pytest.raises(SurveyError) as exc:
+        vector.read_points(path)
+    assert one_line(exc) == f"{path}:p: feature 2: empty geometry"

@@ -16,7 +16,8 @@ import numpy as np
 
 from ..survey import Lines, Points
 
-#: S-57 attribute VERDAT / DSPM SDAT and VDAT codes (IHO S-57 Appendix A, attribute 187).
+#: Codes of the S-57 attribute VERDAT, also used by the DSPM fields SDAT and VDAT
+#: (IHO S-57 Appendix A, chapter 2 attribute list).
 VERTICAL_DATUMS = {
     1: "MLWS",
     2: "MLLWS",

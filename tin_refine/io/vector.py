@@ -57,11 +57,12 @@ class _Layer:
     name: str
     source: str
     fields: list[str]
-    geoms: np.ndarray
+    geoms: np.ndarray | None  # None when ``coords`` came straight from the WKB
     fid: np.ndarray
     values: np.ndarray | None
     crs: str | None
     s57: bool
+    coords: np.ndarray | None = None  # (N, 3) x, y, z (NaN for 2-D) of single points
 
 
 def read_points(
@@ -96,9 +97,13 @@ def read_points(
     z_positive = z_positive or stated.get("z_positive")
     where = layers.source_name(path, name)
     z_from = _points_z_source(fields, z_field, where)
-    layer = _read(path, name, z_from, assume_crs)
-    _check_geometries(layer, _POINT_TYPES, "soundings need points")
-    coords, index = _coordinates(layer.geoms)
+    layer = _read(path, name, z_from, assume_crs, points=True)
+    if layer.coords is not None:
+        coords, index = layer.coords, np.arange(len(layer.coords))
+        _check_not_empty(coords, layer)
+    else:
+        _check_geometries(layer, _POINT_TYPES, "soundings need points")
+        coords, index = _coordinates(layer.geoms)
     if z_from is None:
         z = coords[:, 2]
         if np.isnan(z).all():
@@ -215,7 +220,13 @@ def _layer_fields(
 
 
 def _read(
-    path: Path, name: str, z_field: str | None, assume_crs: str | None, what: str = "line"
+    path: Path,
+    name: str,
+    z_field: str | None,
+    assume_crs: str | None,
+    what: str = "line",
+    *,
+    points: bool = False,
 ) -> _Layer:
     import pyogrio
     import shapely
@@ -234,11 +245,14 @@ def _read(
     if len(wkb) == 0:
         raise SurveyError(f"{where}: layer is empty")
     fid = np.asarray(fid, dtype=np.int64)
-    try:
-        geoms = shapely.from_wkb(wkb)
-    except shapely.errors.GEOSException:
-        _report_bad_wkb(wkb, fid, where, what)
-        raise
+    coords = _single_points(wkb) if points else None
+    geoms = None
+    if coords is None:
+        try:
+            geoms = shapely.from_wkb(wkb)
+        except shapely.errors.GEOSException:
+            _report_bad_wkb(wkb, fid, where, what)
+            raise
     values = None
     if z_field:
         try:
@@ -256,7 +270,45 @@ def _read(
         values,
         crs,
         layers.is_s57(path),
+        coords,
     )
+
+
+# WKB of one point: byte order 1 (little-endian), type, coordinates. 2-D points are type 1;
+# 3-D ones ISO type 1001 or GDAL's 2.5D flag 0x80000001.
+_WKB_POINT = np.dtype([("order", "u1"), ("type", "<u4"), ("xy", "<f8", (2,))])
+_WKB_POINT_Z = np.dtype([("order", "u1"), ("type", "<u4"), ("xyz", "<f8", (3,))])
+
+
+def _single_points(wkb: np.ndarray) -> np.ndarray | None:
+    """(N, 3) coordinates read straight from the WKB when every feature is one
+    little-endian Point, all 2-D or all 3-D; None otherwise (shapely then parses them).
+
+    The common case (soundings) skips building a million GEOS points: from_wkb costs more
+    than the GDAL read itself there.
+    """
+    try:
+        lengths = np.fromiter(map(len, wkb), dtype=np.int64, count=len(wkb))
+    except TypeError:  # a missing geometry (None)
+        return None
+    for size, dtype, types in ((21, _WKB_POINT, (1,)), (29, _WKB_POINT_Z, (1001, 0x80000001))):
+        if not (lengths == size).all():
+            continue
+        records = np.frombuffer(b"".join(wkb), dtype=dtype)
+        if not ((records["order"] == 1).all() and np.isin(records["type"], types).all()):
+            return None
+        if size == 21:
+            return np.column_stack([records["xy"], np.full(len(records), np.nan)])
+        return np.array(records["xyz"], dtype=np.float64)
+    return None
+
+
+def _check_not_empty(coords: np.ndarray, layer: _Layer) -> None:
+    """An empty point is POINT (NaN NaN) in WKB."""
+    empty = np.isnan(coords[:, 0]) | np.isnan(coords[:, 1])
+    if empty.any():
+        first = int(np.flatnonzero(empty)[0])
+        raise SurveyError(f"{layer.source}: feature {layer.fid[first]}: empty geometry")
 
 
 def _report_bad_wkb(wkb: np.ndarray, fid: np.ndarray, where: str, what: str) -> None:
