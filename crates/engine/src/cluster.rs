@@ -120,26 +120,38 @@ pub fn merge_close(points: &[[f64; 2]], tol: f64) -> Vec<u32> {
     let cells = Cells::new(tol);
     let tol2 = tol * tol;
     let mut leader = Vec::with_capacity(points.len());
-    // Leaders only, as lists threaded through `next` from the head stored per cell; a cell
-    // holds a bounded number of leaders because they are more than `tol` apart.
-    let mut head: FastMap<(i64, i64), u32> = fast_map_with_capacity(points.len() / 2 + 1);
-    let mut next = vec![NONE; points.len()];
+    // Leaders only, in an arena of their own, as lists threaded from the head stored per
+    // cell; a cell holds a bounded number of leaders because they are more than `tol`
+    // apart. Keeping each leader's position beside its link costs one cache line per
+    // leader visited instead of two (random input order makes every visit a miss).
+    struct Leader {
+        p: [f64; 2],
+        index: u32,
+        next: u32,
+    }
+    let mut arena: Vec<Leader> = Vec::new();
+    let mut head: FastMap<(i64, i64), u32> = fast_map_with_capacity(points.len() / 4 + 16);
     for (i, &p) in points.iter().enumerate() {
         let mut best = NONE;
         cells.for_each_near(p, |cell| {
-            let mut j = head.get(&cell).copied().unwrap_or(NONE);
-            while j != NONE {
-                if j < best && distance2(p, points[j as usize]) <= tol2 {
-                    best = j;
+            let mut slot = head.get(&cell).copied().unwrap_or(NONE);
+            while slot != NONE {
+                let l = &arena[slot as usize];
+                if l.index < best && distance2(p, l.p) <= tol2 {
+                    best = l.index;
                 }
-                j = next[j as usize];
+                slot = l.next;
             }
         });
         if best == NONE {
             best = i as u32;
-            if let Some(old) = head.insert(cells.cell(p), best) {
-                next[i] = old;
-            }
+            let slot = arena.len() as u32;
+            let next = head.insert(cells.cell(p), slot).unwrap_or(NONE);
+            arena.push(Leader {
+                p,
+                index: best,
+                next,
+            });
         }
         leader.push(best);
     }
@@ -198,7 +210,11 @@ pub fn nearest_within(reference: &[[f64; 2]], queries: &[[f64; 2]], tol: f64) ->
         range.insert(cell, (start as u32, end as u32));
         start = end;
     }
-    let members: Vec<u32> = order.into_iter().map(|(_, i)| i).collect();
+    // Positions beside indices: a cell's candidates are then one contiguous read.
+    let members: Vec<([f64; 2], u32)> = order
+        .into_iter()
+        .map(|(_, i)| (reference[i as usize], i))
+        .collect();
     queries
         .iter()
         .map(|&q| {
@@ -207,8 +223,8 @@ pub fn nearest_within(reference: &[[f64; 2]], queries: &[[f64; 2]], tol: f64) ->
                 let Some(&(a, b)) = range.get(&cell) else {
                     return;
                 };
-                for &j in &members[a as usize..b as usize] {
-                    let d2 = distance2(q, reference[j as usize]);
+                for &(r, j) in &members[a as usize..b as usize] {
+                    let d2 = distance2(q, r);
                     let better = match best {
                         None => true,
                         Some((bd, bj)) => d2 < bd || (d2 == bd && j < bj),

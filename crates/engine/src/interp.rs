@@ -177,6 +177,37 @@ impl BoxGrid {
         &self.items[self.start[c] as usize..self.start[c + 1] as usize]
     }
 
+    /// Indices of `points` grouped by block of cells (those outside the grid last): a
+    /// counting sort into at most 64×64 blocks, whose counters stay in cache, where one
+    /// counter per cell would make the sort itself miss on every point.
+    fn order(&self, points: &[[f64; 2]]) -> Vec<u32> {
+        const SIDE: usize = 64;
+        let block = [self.n[0].div_ceil(SIDE), self.n[1].div_ceil(SIDE)];
+        let blocks = SIDE * SIDE;
+        let key = |p: [f64; 2]| {
+            if self.contains(p) {
+                let [x, y] = self.cell_of(p);
+                (y / block[1]) * SIDE + x / block[0]
+            } else {
+                blocks
+            }
+        };
+        let mut start = vec![0u32; blocks + 2];
+        for &p in points {
+            start[key(p) + 1] += 1;
+        }
+        for b in 0..=blocks {
+            start[b + 1] += start[b];
+        }
+        let mut order = vec![0u32; points.len()];
+        for (i, &p) in points.iter().enumerate() {
+            let k = key(p);
+            order[start[k] as usize] = i as u32;
+            start[k] += 1;
+        }
+        order
+    }
+
     /// The left (or lower) edge of cell `i` along axis `k`, as a coordinate.
     #[inline]
     fn boundary(&self, i: usize, k: usize) -> f64 {
@@ -481,25 +512,27 @@ pub fn interpolate(
     outside: Outside,
 ) -> (Vec<f64>, Vec<Option<u32>>) {
     assert_eq!(z.len(), vertices.len(), "one z per vertex");
+    assert!(queries.len() < u32::MAX as usize, "too many queries");
     let locator = Locator::new(vertices, triangles);
     let mut boundary: Option<Boundary> = None;
-    let mut values = Vec::with_capacity(queries.len());
-    let mut found = Vec::with_capacity(queries.len());
-    for &q in queries {
-        match locator.locate(q) {
+    let mut values = vec![f64::NAN; queries.len()];
+    let mut found = vec![None; queries.len()];
+    // Each answer depends on its query alone, so answer them cell by cell: random query
+    // order otherwise makes every cell list, triangle and vertex read a cache miss
+    // (measured about 5x slower at a million queries).
+    for q in locator.grid.order(queries) {
+        let p = queries[q as usize];
+        match locator.locate(p) {
             Some((t, loc)) => {
-                values.push(locator.value(z, t, loc, q));
-                found.push(Some(t));
+                values[q as usize] = locator.value(z, t, loc, p);
+                found[q as usize] = Some(t);
             }
-            None => {
-                values.push(match outside {
-                    Outside::Nan => f64::NAN,
-                    Outside::Nearest => boundary
-                        .get_or_insert_with(|| Boundary::new(&locator))
-                        .nearest_value(vertices, z, q),
-                });
-                found.push(None);
+            None if outside == Outside::Nearest => {
+                values[q as usize] = boundary
+                    .get_or_insert_with(|| Boundary::new(&locator))
+                    .nearest_value(vertices, z, p);
             }
+            None => {}
         }
     }
     (values, found)
