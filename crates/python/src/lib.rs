@@ -3,10 +3,11 @@
 //! here arrays arrive C-contiguous float64 (N, 2) and int64 (M, 2).
 
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use tin_engine::interp::Outside;
 use tin_engine::{Conformed, Method, Options};
 
 struct EngineError(tin_engine::Error);
@@ -218,10 +219,139 @@ fn validate<'py>(
     Ok(d)
 }
 
+fn check_tolerance(tol: f64) -> PyResult<()> {
+    if tol.is_finite() && tol >= 0.0 {
+        Ok(())
+    } else {
+        Err(PyValueError::new_err(format!(
+            "tol must be finite and >= 0, got {tol}"
+        )))
+    }
+}
+
+/// The engine numbers points with u32 and keeps u32::MAX as "none".
+fn check_count(n: usize, name: &str) -> PyResult<()> {
+    if n < u32::MAX as usize {
+        Ok(())
+    } else {
+        Err(PyValueError::new_err(format!(
+            "{name} has too many rows ({n})"
+        )))
+    }
+}
+
+fn optional_index(found: &[Option<u32>]) -> Vec<i64> {
+    found.iter().map(|f| f.map_or(-1, i64::from)).collect()
+}
+
+/// merge_close(xy, tol) -> (N,) int64 leader of each point
+#[pyfunction]
+fn merge_close<'py>(
+    py: Python<'py>,
+    xy: PyReadonlyArray2<'py, f64>,
+    tol: f64,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let pts = borrow_rows::<2, f64>(&xy)?;
+    check_tolerance(tol)?;
+    check_count(pts.len(), "xy")?;
+    let leader = py.detach(|| to_i64(&tin_engine::cluster::merge_close(pts, tol)));
+    Ok(leader.into_pyarray(py))
+}
+
+/// nearest_within(ref_xy, query_xy, tol) -> (Q,) int64, -1 where none is within tol
+#[pyfunction]
+fn nearest_within<'py>(
+    py: Python<'py>,
+    ref_xy: PyReadonlyArray2<'py, f64>,
+    query_xy: PyReadonlyArray2<'py, f64>,
+    tol: f64,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let reference = borrow_rows::<2, f64>(&ref_xy)?;
+    let queries = borrow_rows::<2, f64>(&query_xy)?;
+    check_tolerance(tol)?;
+    check_count(reference.len(), "ref_xy")?;
+    let found = py.detach(|| {
+        optional_index(&tin_engine::cluster::nearest_within(
+            reference, queries, tol,
+        ))
+    });
+    Ok(found.into_pyarray(py))
+}
+
+/// triangle_regions(triangles, barrier_edges) -> (T,) int64 region label
+#[pyfunction]
+fn triangle_regions<'py>(
+    py: Python<'py>,
+    triangles: PyReadonlyArray2<'py, i64>,
+    barrier_edges: PyReadonlyArray2<'py, i64>,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let tris = to_u32_rows::<3>(&triangles, "triangles")?;
+    let barriers = to_u32_rows::<2>(&barrier_edges, "barrier_edges")?;
+    check_count(3 * tris.len(), "triangles")?;
+    let labels = py.detach(|| to_i64(&tin_engine::regions::triangle_regions(&tris, &barriers)));
+    Ok(labels.into_pyarray(py))
+}
+
+/// interpolate(vertices, triangles, z, queries, outside) -> (values, triangle)
+#[pyfunction]
+#[pyo3(signature = (vertices, triangles, z, queries, outside="nan"))]
+#[allow(clippy::type_complexity)]
+fn interpolate<'py>(
+    py: Python<'py>,
+    vertices: PyReadonlyArray2<'py, f64>,
+    triangles: PyReadonlyArray2<'py, i64>,
+    z: PyReadonlyArray1<'py, f64>,
+    queries: PyReadonlyArray2<'py, f64>,
+    outside: &str,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<i64>>)> {
+    let outside = match outside {
+        "nan" => Outside::Nan,
+        "nearest" => Outside::Nearest,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "outside must be 'nan' or 'nearest', got {other:?}"
+            )))
+        }
+    };
+    let verts = borrow_rows::<2, f64>(&vertices)?;
+    let tris = to_u32_rows::<3>(&triangles, "triangles")?;
+    let zs = z
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("z must be C-contiguous"))?;
+    let qs = borrow_rows::<2, f64>(&queries)?;
+    check_count(tris.len(), "triangles")?;
+    if zs.len() != verts.len() {
+        return Err(PyValueError::new_err(format!(
+            "z has {} values for {} vertices",
+            zs.len(),
+            verts.len()
+        )));
+    }
+    // The engine indexes vertices directly: refuse, rather than panic on, a bad triangle.
+    if let Some((t, &v)) = tris.iter().enumerate().find_map(|(t, tri)| {
+        tri.iter()
+            .find(|&&v| v as usize >= verts.len())
+            .map(|v| (t, v))
+    }) {
+        return Err(PyValueError::new_err(format!(
+            "triangles[{t}] refers to vertex {v}, out of range"
+        )));
+    }
+    let (values, found) = py.detach(|| {
+        let (values, found) = tin_engine::interp::interpolate(verts, &tris, zs, qs, outside);
+        (values, optional_index(&found))
+    });
+    Ok((values.into_pyarray(py), found.into_pyarray(py)))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(conforming_delaunay, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;
+    m.add_function(wrap_pyfunction!(merge_close, m)?)?;
+    m.add_function(wrap_pyfunction!(nearest_within, m)?)?;
+    m.add_function(wrap_pyfunction!(triangle_regions, m)?)?;
+    m.add_function(wrap_pyfunction!(interpolate, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,0 +1,204 @@
+"""Small array kernels of the survey pipeline, computed in the Rust engine.
+
+Plain numpy in and out; the GIL is released while the engine runs. Every function checks
+its input here and raises :class:`~tin_refine.errors.InputError` (a ``ValueError``) naming
+the offending array, row or shape, so the compiled side only ever sees C-contiguous
+float64 / int64 arrays of the right shape.
+
+"Within ``tol``" means ``dx*dx + dy*dy <= tol*tol`` evaluated in float64, except that
+``tol == 0`` compares coordinates for equality (``-0.0 == 0.0``).
+
+>>> import numpy as np
+>>> from tin_refine import kernels
+>>> kernels.merge_close(np.array([[0.0, 0.0], [0.5, 0.0], [2.0, 0.0]]), 1.0).tolist()
+[0, 0, 2]
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from .errors import InputError
+
+__all__ = ["interpolate", "merge_close", "nearest_within", "triangle_regions"]
+
+# The engine numbers vertices with u32 and keeps the largest value as "none".
+_MAX_INDEX = 2**32 - 2
+
+
+def _array(a: Any, name: str) -> np.ndarray:
+    try:
+        return np.asarray(a)
+    except (TypeError, ValueError) as exc:  # ragged lists and the like
+        raise InputError(f"{name} cannot be read as an array: {exc}") from None
+
+
+def _coordinates(a: Any, name: str) -> np.ndarray:
+    """(N, 2) finite coordinates as C-contiguous float64; ``[]`` is (0, 2)."""
+    arr = _array(a, name)
+    if arr.size == 0 and (arr.ndim == 1 or (arr.ndim == 2 and arr.shape[1] == 2)):
+        return np.empty((0, 2), dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InputError(f"{name} must have shape (N, 2), got {arr.shape}")
+    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise InputError(f"{name} must be numeric, got dtype {arr.dtype}")
+    # Fortran-ordered input would cross to Rust as interleaved columns: normalise here.
+    out = np.ascontiguousarray(arr, dtype=np.float64)
+    finite = np.isfinite(out).all(axis=1)
+    if not finite.all():
+        raise InputError(f"{name}[{int(np.argmin(finite))}] is not finite")
+    return out
+
+
+def _indices(a: Any, name: str, k: int, n_vertices: int | None = None) -> np.ndarray:
+    """(M, k) vertex indices as C-contiguous int64, each in 0..n_vertices (or in the
+    engine's index range when no count is known); ``[]`` is (0, k)."""
+    arr = _array(a, name)
+    if arr.size == 0 and (arr.ndim == 1 or (arr.ndim == 2 and arr.shape[1] == k)):
+        return np.empty((0, k), dtype=np.int64)
+    if arr.ndim != 2 or arr.shape[1] != k:
+        raise InputError(f"{name} must have shape (M, {k}), got {arr.shape}")
+    if not np.issubdtype(arr.dtype, np.integer):
+        raise InputError(f"{name} must hold integer vertex indices, got dtype {arr.dtype}")
+    limit = _MAX_INDEX + 1 if n_vertices is None else n_vertices
+    # Compare in the array's own dtype family so uint64 values past int64 are caught too.
+    bad_rows = ((arr < 0) | (arr >= limit)).any(axis=1)
+    if bad_rows.any():
+        row = int(np.argmax(bad_rows))
+        values = arr[row]
+        value = int(values[(values < 0) | (values >= limit)][0])
+        where = "" if n_vertices is None else f" of {n_vertices}"
+        raise InputError(f"{name}[{row}] refers to vertex {value}, out of range{where}")
+    return np.ascontiguousarray(arr, dtype=np.int64)
+
+
+def _triangles(a: Any, n_vertices: int | None = None) -> np.ndarray:
+    tris = _indices(a, "triangles", 3, n_vertices)
+    repeated = (tris[:, 0] == tris[:, 1]) | (tris[:, 1] == tris[:, 2]) | (tris[:, 0] == tris[:, 2])
+    if repeated.any():
+        row = int(np.argmax(repeated))
+        raise InputError(f"triangles[{row}] repeats a vertex: {tris[row].tolist()}")
+    return tris
+
+
+def _tolerance(tol: Any) -> float:
+    try:
+        value = float(tol)
+    except (TypeError, ValueError):
+        raise InputError(f"tol must be a number, got {tol!r}") from None
+    if not (math.isfinite(value) and value >= 0.0):
+        raise InputError(f"tol must be finite and >= 0, got {tol!r}")
+    return value
+
+
+def _call(function: Any, *args: Any) -> Any:
+    # The binding re-checks what it relies on; whatever slips through is still bad input.
+    try:
+        return function(*args)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+
+
+def merge_close(xy: np.ndarray, tol: float) -> np.ndarray:
+    """Leader clustering of points in input order.
+
+    Point ``i`` joins the earliest leader within ``tol``, or else becomes a leader itself
+    (``leader[i] == i``). Every point is within ``tol`` of its leader, leaders are pairwise
+    farther apart than ``tol``, and the result depends only on the input (not on timing or
+    hashing). ``tol == 0`` merges exact copies only.
+
+    Parameters
+    ----------
+    xy : (N, 2) array of float
+    tol : float, >= 0
+
+    Returns
+    -------
+    (N,) int64 array: the leader index of each point.
+    """
+    pts = _coordinates(xy, "xy")
+    return _call(_core.merge_close, pts, _tolerance(tol))
+
+
+def nearest_within(ref_xy: np.ndarray, query_xy: np.ndarray, tol: float) -> np.ndarray:
+    """For each query, the index of the nearest reference point within ``tol``, or -1.
+
+    Nearness compares the float64 squared distances; among equal ones the lowest index wins.
+
+    Returns
+    -------
+    (Q,) int64 array.
+    """
+    reference = _coordinates(ref_xy, "ref_xy")
+    queries = _coordinates(query_xy, "query_xy")
+    return _call(_core.nearest_within, reference, queries, _tolerance(tol))
+
+
+def triangle_regions(triangles: np.ndarray, barrier_edges: np.ndarray) -> np.ndarray:
+    """Label the connected regions of a triangulation cut by barrier edges.
+
+    Two triangles sharing an edge that is not a barrier are in the same region (an edge of
+    more than two triangles joins them all; sharing only a vertex does not join).
+    Barrier edges are undirected vertex pairs in either order; a barrier that is no edge of
+    any triangle changes nothing.
+
+    Parameters
+    ----------
+    triangles : (T, 3) array of int
+    barrier_edges : (E, 2) array of int
+
+    Returns
+    -------
+    (T,) int64 array of labels 0..R-1, numbered in order of each region's lowest triangle.
+    """
+    tris = _triangles(triangles)
+    barriers = _indices(barrier_edges, "barrier_edges", 2)
+    return _call(_core.triangle_regions, tris, barriers)
+
+
+def interpolate(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    z: np.ndarray,
+    queries: np.ndarray,
+    outside: str = "nan",
+) -> tuple[np.ndarray, np.ndarray]:
+    """Linear (barycentric) interpolation of per-vertex ``z`` at query points.
+
+    The triangles need not be convex, Delaunay, consistently oriented or connected. A query
+    on an edge or vertex is inside; where several triangles contain a query the lowest
+    index wins. At a vertex the value is that vertex's ``z`` exactly, and on an edge it
+    depends on that edge's two ends only. Zero-area triangles contain nothing. NaN in ``z``
+    is allowed and propagates.
+
+    Parameters
+    ----------
+    vertices : (V, 2) array of float
+    triangles : (T, 3) array of int, indices into ``vertices``
+    z : (V,) array of float
+    queries : (Q, 2) array of float
+    outside : {"nan", "nearest"}
+        For a query in no triangle: NaN, or the value at the closest point of the boundary
+        edges (edges of exactly one triangle, holes included), linear along that edge.
+
+    Returns
+    -------
+    values : (Q,) float64 array
+    triangle : (Q,) int64 array, the containing triangle or -1 (also for "nearest").
+    """
+    if outside not in ("nan", "nearest"):
+        raise InputError(f"outside must be 'nan' or 'nearest', got {outside!r}")
+    verts = _coordinates(vertices, "vertices")
+    tris = _triangles(triangles, len(verts))
+    zs = _array(z, "z")
+    if zs.shape != (len(verts),):
+        raise InputError(f"z must have shape ({len(verts)},), one per vertex, got {zs.shape}")
+    if not (np.issubdtype(zs.dtype, np.floating) or np.issubdtype(zs.dtype, np.integer)):
+        raise InputError(f"z must be numeric, got dtype {zs.dtype}")
+    zs = np.ascontiguousarray(zs, dtype=np.float64)
+    qs = _coordinates(queries, "queries")
+    return _call(_core.interpolate, verts, tris, zs, qs, outside)
