@@ -1,0 +1,376 @@
+"""GeoPackage and Shapefile writers for a :class:`~tin_refine.survey.SurfaceTin`.
+
+Layers (the Shapefile set has the first two, one file set each):
+
+``triangles``
+    PolygonZ, ring ``v0 v1 v2 v0`` counter-clockwise in plan view; fields ``depth_min``,
+    ``depth_max``, ``depth_mean`` (metres, positive down), ``slope`` (degrees, of the
+    triangle's plane), ``aar`` (inradius / circumradius in plan, 0.5 for an equilateral
+    triangle, 0 for a degenerate one) and ``area`` (plan area, CRS units squared).
+``vertices``
+    PointZ with Z = elevation **positive up**; fields ``z`` (the same elevation), ``depth``
+    (``-z``, positive down) and ``source`` (``sounding``, ``breakline``, ``coastline``,
+    ``steiner``). Feature ``fid`` ``i + 1`` is vertex ``i`` in a GeoPackage (GDAL numbers
+    Shapefile features from 0).
+``constraint_edges``
+    LineStringZ of two vertices; field ``kind`` (``breakline``, ``contour``, ...).
+
+Sign and datum are written twice in a GeoPackage. Every layer carries GDAL layer metadata
+(the ``gpkg_metadata`` extension; ``pyogrio.read_info(...)["layer_metadata"]``):
+``z_positive=up``, ``depth_positive=down``, ``vertical_datum``, ``vertical_units``. And an
+attribute table ``tin_refine_metadata`` (``key``, ``value`` text rows, no geometry) holds
+the same plus ``crs``, ``generator`` and the build ``report`` as JSON, for tools that read
+SQLite but not GDAL metadata. (Not GDAL *dataset* metadata: GDAL copies that into a
+``.gpkg.aux.xml`` beside the file whenever the GeoPackage is read read-only.) A
+Shapefile has no place for any of it beyond its field names.
+
+Speed. Every geometry is WKB built by numpy as one structured array (no Python loop per
+feature) and handed to ``pyogrio.raw.write``. What is left is GDAL's own cost per feature,
+about 3 µs per triangle on the development machine (see ``write_gpkg``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pyogrio import raw
+
+from ..errors import OutputError
+from ..survey import LINE_KINDS, VERTEX_SOURCES, SurfaceTin
+from .atomic import atomic_path, check_output
+
+# ISO WKB geometry type codes with Z (OGC 06-103r4 §8.2.3: 1000 + the 2-D code).
+_WKB_POINT_Z = 1001
+_WKB_LINESTRING_Z = 1002
+_WKB_POLYGON_Z = 1003
+
+#: Companion files of one Shapefile; an output set is refused if any of them exists.
+SHAPEFILE_PARTS = (".shp", ".shx", ".dbf", ".prj", ".cpg")
+# Left over from another writer, they would describe the old geometry: removed on overwrite.
+_STALE_SHAPEFILE_PARTS = (".qix", ".sbn", ".sbx", ".shp.xml", ".cpg", ".prj")
+
+#: Layer names in a GeoPackage, and suffixes of the Shapefile set.
+LAYERS = ("triangles", "vertices", "constraint_edges")
+SHAPEFILE_LAYERS = ("triangles", "vertices")
+#: Attribute table (no geometry) of ``key``/``value`` rows about the whole TIN.
+METADATA_TABLE = "tin_refine_metadata"
+
+
+@dataclass(frozen=True)
+class VectorLayer:
+    """One layer ready for OGR: WKB geometries and named field columns."""
+
+    name: str
+    geometry_type: str
+    wkb: np.ndarray  # (n,) object array of bytes
+    fields: dict[str, np.ndarray]
+
+
+# --------------------------------------------------------------------------- attributes
+
+
+def triangle_corners(tin: SurfaceTin) -> np.ndarray:
+    """``(T, 3, 3)`` float64: X, Y, Z of each triangle's three vertices, in order."""
+    xyz = np.empty((tin.n_vertices, 3), dtype=np.float64)
+    xyz[:, :2] = tin.vertices
+    xyz[:, 2] = tin.z
+    return xyz[np.asarray(tin.triangles, dtype=np.int64).reshape(-1, 3)]
+
+
+def triangle_attributes(
+    tin: SurfaceTin, corners: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
+    """Per-triangle figures written to the ``triangles`` layer, as float64 arrays.
+
+    Computed from edge vectors relative to each triangle's first vertex, so UTM
+    coordinates near 5e6 keep their precision. ``slope`` is the angle between the
+    triangle's plane and the horizontal, assuming Z and the CRS share a unit (metres);
+    ``aar`` is ``8 A² / (a b c (a + b + c))`` = inradius / circumradius in plan.
+    ``corners`` is :func:`triangle_corners`, if the caller has it already.
+    """
+    if corners is None:
+        corners = triangle_corners(tin)
+    e1 = corners[:, 1] - corners[:, 0]  # (T, 3): dx, dy, dz
+    e2 = corners[:, 2] - corners[:, 0]
+    # Normal of the plane: e1 × e2; nz is twice the signed plan area (> 0 for CCW).
+    nx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+    ny = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+    nz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    area = 0.5 * np.abs(nz)
+    slope = np.degrees(np.arctan2(np.hypot(nx, ny), np.abs(nz)))
+    a = np.hypot(e2[:, 0] - e1[:, 0], e2[:, 1] - e1[:, 1])
+    b = np.hypot(e2[:, 0], e2[:, 1])
+    c = np.hypot(e1[:, 0], e1[:, 1])
+    denominator = a * b * c * (a + b + c)
+    aar = np.divide(8.0 * area * area, denominator, out=np.zeros_like(area), where=denominator > 0)
+    z = corners[:, :, 2]
+    return {
+        "depth_min": -z.max(axis=1),
+        "depth_max": -z.min(axis=1),
+        "depth_mean": -(z[:, 0] + z[:, 1] + z[:, 2]) / 3.0,
+        "slope": slope,
+        "aar": aar,
+        "area": area,
+    }
+
+
+# --------------------------------------------------------------------------------- WKB
+
+
+def _wkb_records(header: list[tuple[str, str]], n_coords: int, count: int) -> np.ndarray:
+    """An unaligned structured array: little-endian WKB fields, ``n_coords`` XYZ points,
+    then one pad byte (see :func:`_as_bytes`)."""
+    dtype = np.dtype(
+        [
+            ("byte_order", "u1"),
+            ("type", "<u4"),
+            *header,
+            ("xyz", "<f8", (n_coords, 3)),
+            ("pad", "u1"),
+        ]
+    )
+    records = np.empty(count, dtype=dtype)
+    records["byte_order"] = 1  # little endian (NDR)
+    records["pad"] = 0xFF
+    return records
+
+
+def _as_bytes(records: np.ndarray) -> np.ndarray:
+    """One ``bytes`` object per record, built in C.
+
+    numpy's fixed-width bytes type (``S``) drops trailing NUL bytes when it hands out an
+    element, and a WKB often ends in NULs (Z = 0 at the coastline). The non-zero pad byte
+    keeps every element whole; GDAL reads a WKB's own length from its header and ignores
+    the byte after it (``OGR_G_CreateFromWkb`` takes the number of bytes *available*).
+    """
+    return records.view(f"S{records.dtype.itemsize}").ravel().astype(object)
+
+
+def _xyz(tin: SurfaceTin, index: np.ndarray) -> np.ndarray:
+    """XYZ of vertex indices ``index`` (any shape) as ``index.shape + (3,)``."""
+    out = np.empty(index.shape + (3,), dtype=np.float64)
+    out[..., :2] = tin.vertices[index]
+    out[..., 2] = tin.z[index]
+    return out
+
+
+def polygon_wkb(tin: SurfaceTin, corners: np.ndarray | None = None) -> np.ndarray:
+    """PolygonZ WKB ``v0 v1 v2 v0`` for every triangle (object array of bytes)."""
+    if corners is None:
+        corners = triangle_corners(tin)
+    records = _wkb_records([("rings", "<u4"), ("points", "<u4")], 4, len(corners))
+    records["type"] = _WKB_POLYGON_Z
+    records["rings"] = 1
+    records["points"] = 4
+    ring = records["xyz"]  # a view into the records
+    ring[:, :3] = corners
+    ring[:, 3] = corners[:, 0]
+    return _as_bytes(records)
+
+
+def point_wkb(tin: SurfaceTin) -> np.ndarray:
+    """PointZ WKB for every vertex, Z = elevation positive up."""
+    records = _wkb_records([], 1, tin.n_vertices)
+    records["type"] = _WKB_POINT_Z
+    records["xyz"] = _xyz(tin, np.arange(tin.n_vertices)[:, None])
+    return _as_bytes(records)
+
+
+def linestring_wkb(tin: SurfaceTin) -> np.ndarray:
+    """LineStringZ WKB of two points for every constraint edge."""
+    edges = np.asarray(tin.constraint_edges, dtype=np.int64).reshape(-1, 2)
+    records = _wkb_records([("points", "<u4")], 2, len(edges))
+    records["type"] = _WKB_LINESTRING_Z
+    records["points"] = 2
+    records["xyz"] = _xyz(tin, edges)
+    return _as_bytes(records)
+
+
+# ------------------------------------------------------------------------------ layers
+
+
+def _names(codes: np.ndarray, names: tuple[str, ...], what: str) -> np.ndarray:
+    codes = np.asarray(codes).astype(np.int64, copy=False)
+    if codes.size and (codes.min() < 0 or codes.max() >= len(names)):
+        bad = int(np.flatnonzero((codes < 0) | (codes >= len(names)))[0])
+        raise OutputError(f"{what} {bad}: code {codes[bad]} is not one of {names}")
+    return np.array(names, dtype=object)[codes]
+
+
+def vector_layers(tin: SurfaceTin) -> list[VectorLayer]:
+    """The three layers of :data:`LAYERS`, geometry and fields built with numpy."""
+    z = np.ascontiguousarray(tin.z, dtype=np.float64)
+    corners = triangle_corners(tin)
+    return [
+        VectorLayer(
+            "triangles",
+            "Polygon Z",
+            polygon_wkb(tin, corners),
+            triangle_attributes(tin, corners),
+        ),
+        VectorLayer(
+            "vertices",
+            "Point Z",
+            point_wkb(tin),
+            {"z": z, "depth": -z, "source": _names(tin.source, VERTEX_SOURCES, "vertex")},
+        ),
+        VectorLayer(
+            "constraint_edges",
+            "LineString Z",
+            linestring_wkb(tin),
+            {"kind": _names(tin.constraint_kind, LINE_KINDS, "constraint edge")},
+        ),
+    ]
+
+
+def sign_metadata(tin: SurfaceTin) -> dict[str, str]:
+    """What every layer says about heights (GDAL metadata: string keys and values)."""
+    return {
+        "z_positive": "up",
+        "z_meaning": "elevation above the vertical datum: geometry Z and field z",
+        "depth_positive": "down",
+        "depth_meaning": "depth below the vertical datum: fields depth* (= -z)",
+        "vertical_datum": tin.vertical_datum or "unknown",
+        "vertical_units": "metre",
+    }
+
+
+def dataset_metadata(tin: SurfaceTin) -> dict[str, str]:
+    """The rows of the ``tin_refine_metadata`` table: :func:`sign_metadata` plus the CRS,
+    the generator and the build report as JSON."""
+    from .. import __version__
+
+    meta = sign_metadata(tin)
+    meta["crs"] = tin.crs or "unknown"
+    meta["generator"] = f"tin-refine {__version__}"
+    if tin.report:
+        meta["report"] = json.dumps(tin.report, sort_keys=True, default=str)
+    return meta
+
+
+def _write_metadata_table(path: Path, tin: SurfaceTin) -> None:
+    meta = dataset_metadata(tin)
+    keys = np.array(list(meta), dtype=object)
+    values = np.array(list(meta.values()), dtype=object)
+    raw.write(
+        str(path), None, [keys, values], ["key", "value"], layer=METADATA_TABLE, driver="GPKG"
+    )
+
+
+# ---------------------------------------------------------------------------- writers
+
+
+def _write_layer(path: Path, layer: VectorLayer, tin: SurfaceTin, driver: str, **kw) -> None:
+    raw.write(
+        str(path),
+        layer.wkb,
+        list(layer.fields.values()),
+        list(layer.fields),
+        layer=layer.name,
+        driver=driver,
+        geometry_type=layer.geometry_type,
+        crs=tin.crs,
+        promote_to_multi=False,
+        nan_as_null=False,
+        **kw,
+    )
+
+
+def write_gpkg(
+    tin: SurfaceTin,
+    path: str | os.PathLike[str],
+    *,
+    overwrite: bool = False,
+    inputs: Iterable[str | os.PathLike[str]] = (),
+    spatial_index: bool = True,
+) -> None:
+    """Write ``tin`` as one GeoPackage with the layers ``triangles``, ``vertices`` and
+    ``constraint_edges`` (see the module docstring), the CRS on every layer.
+
+    Atomic: written under a temporary name beside ``path`` and renamed into place; an
+    existing ``path`` is replaced only with ``overwrite``; ``path`` may not be one of
+    ``inputs``. ``spatial_index`` (default: True) builds each layer's R-tree, which QGIS
+    wants for millions of triangles; it costs about a third more time (GDAL builds it in
+    bulk after the rows).
+    """
+    path = Path(path)
+    check_output(path, [Path(p) for p in inputs], overwrite)
+    layers = vector_layers(tin)
+    options = {"SPATIAL_INDEX": "YES" if spatial_index else "NO"}
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        for i, layer in enumerate(layers):
+            _write_layer(
+                tmp,
+                layer,
+                tin,
+                "GPKG",
+                layer_options=options,
+                layer_metadata=sign_metadata(tin),
+                # GeoPackage 1.3, not GDAL's default 1.4: QGIS 3.22's GDAL 3.6 (Debian 12)
+                # warns that 1.4 "may only be partially supported".
+                dataset_options={"VERSION": "1.3"} if i == 0 else None,
+            )
+        _write_metadata_table(tmp, tin)
+
+
+def shapefile_paths(path: str | os.PathLike[str]) -> dict[str, Path]:
+    """``{layer: <stem>_<layer>.shp}`` beside ``path`` (``out.shp`` → ``out_triangles.shp``,
+    ``out_vertices.shp``)."""
+    path = Path(path)
+    stem = path.stem if path.suffix.lower() == ".shp" else path.name
+    return {name: path.parent / f"{stem}_{name}.shp" for name in SHAPEFILE_LAYERS}
+
+
+def _parts(shp: Path, suffixes: Iterable[str]) -> list[Path]:
+    return [shp.with_name(shp.stem + suffix) for suffix in suffixes]
+
+
+def write_shapefile(
+    tin: SurfaceTin,
+    path: str | os.PathLike[str],
+    *,
+    overwrite: bool = False,
+    inputs: Iterable[str | os.PathLike[str]] = (),
+) -> None:
+    """Write the ``triangles`` and ``vertices`` layers as two Shapefiles
+    (:func:`shapefile_paths`), each with its .shx, .dbf, .prj and .cpg.
+
+    Atomic as a set: both are written into a temporary directory beside the target and
+    then renamed, companions first and each ``.shp`` last, so a reader never finds a
+    ``.shp`` without its parts. Refused if any file of the set exists, unless
+    ``overwrite``; then stale companions (an old ``.qix`` index, ...) are removed too.
+    DBF text keeps 15 decimals of the fields; the geometry's Z is binary and exact.
+    """
+    targets = shapefile_paths(path)
+    inputs = [Path(p) for p in inputs]
+    for shp in targets.values():
+        for part in _parts(shp, SHAPEFILE_PARTS):
+            check_output(part, inputs, overwrite)
+    layers = {layer.name: layer for layer in vector_layers(tin)}
+    parent = next(iter(targets.values())).parent
+    tmpdir = Path(tempfile.mkdtemp(prefix=f".{Path(path).stem}.", suffix=".tmp", dir=parent))
+    try:
+        for name, shp in targets.items():
+            _write_layer(tmpdir / shp.name, layers[name], tin, "ESRI Shapefile", encoding="UTF-8")
+        _move_shapefile_set(tmpdir, list(targets.values()), overwrite)
+    finally:
+        shutil.rmtree(tmpdir, ignore_errors=True)
+
+
+def _move_shapefile_set(tmpdir: Path, targets: list[Path], overwrite: bool) -> None:
+    written = {p.name for p in tmpdir.iterdir()}
+    if overwrite:
+        for shp in targets:
+            for stale in _parts(shp, _STALE_SHAPEFILE_PARTS):
+                if stale.name not in written and stale.exists():
+                    stale.unlink()
+    # .shp last: the file a reader opens first appears only when its parts are in place.
+    for name in sorted(written, key=lambda n: n.lower().endswith(".shp")):
+        os.replace(tmpdir / name, tmpdir.parent / name)
