@@ -1,0 +1,255 @@
+"""GeoPackage and Shapefile writers, read back with GDAL through pyogrio.
+
+Skipped as a whole where pyogrio is missing (one CI leg runs without it); the LandXML
+and 2DM writers are tested in tests/test_io_text_writers.py.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pyogrio = pytest.importorskip("pyogrio")
+shapely = pytest.importorskip("shapely")
+
+from pyogrio import raw
+from test_io_text_writers import bits, grid_tin, random_tin
+
+from tin_refine.errors import OutputError
+from tin_refine.io import gpkg
+from tin_refine.io.writers import write_tin
+from tin_refine.survey import LINE_KINDS, VERTEX_SOURCES, SurfaceTin
+
+
+@pytest.fixture(params=["grid", "random"])
+def tin(request: pytest.FixtureRequest) -> SurfaceTin:
+    return grid_tin() if request.param == "grid" else random_tin()
+
+
+def read(path: Path, layer: str | None = None) -> tuple[dict, np.ndarray, dict[str, np.ndarray]]:
+    meta, _, wkb, values = raw.read(path, layer=layer)
+    return meta, shapely.from_wkb(wkb), dict(zip(meta["fields"], values))
+
+
+def reference_attributes(tin: SurfaceTin) -> dict[str, np.ndarray]:
+    """The triangle figures the slow, obvious way (one triangle at a time)."""
+    rows = []
+    for i, j, k in tin.triangles:
+        p = [np.array([*tin.vertices[v], tin.z[v]]) for v in (i, j, k)]
+        normal = np.cross(p[1] - p[0], p[2] - p[0])
+        area = 0.5 * abs(normal[2])
+        a, b, c = (np.linalg.norm((p[m] - p[n])[:2]) for m, n in ((1, 2), (2, 0), (0, 1)))
+        inradius = 2 * area / (a + b + c)
+        circumradius = a * b * c / (4 * area)
+        depths = [-tin.z[v] for v in (i, j, k)]
+        slope = np.degrees(np.arccos(abs(normal[2]) / np.linalg.norm(normal)))
+        rows.append(
+            [min(depths), max(depths), sum(depths) / 3, slope, inradius / circumradius, area]
+        )
+    names = ["depth_min", "depth_max", "depth_mean", "slope", "aar", "area"]
+    return dict(zip(names, np.array(rows).T))
+
+
+def corners(tin: SurfaceTin) -> np.ndarray:
+    return np.column_stack([tin.vertices, tin.z])[tin.triangles]  # (T, 3, 3)
+
+
+# ----------------------------------------------------------------------------- GeoPackage
+
+
+def test_gpkg_layers_crs_and_counts(tin: SurfaceTin, tmp_path: Path) -> None:
+    out = tmp_path / "tin.gpkg"
+    gpkg.write_gpkg(tin, out)
+    layers = dict(pyogrio.list_layers(out))
+    assert layers == {
+        "triangles": "Polygon Z",
+        "vertices": "Point Z",
+        "constraint_edges": "LineString Z",
+        "tin_refine_metadata": None,
+    }
+    counts = {"triangles": tin.n_triangles, "vertices": tin.n_vertices}
+    counts["constraint_edges"] = len(tin.constraint_edges)
+    for layer, count in counts.items():
+        info = pyogrio.read_info(out, layer=layer)
+        assert info["crs"] == "EPSG:32618"
+        assert info["features"] == count
+        assert info["layer_metadata"]["z_positive"] == "up"
+        assert info["layer_metadata"]["depth_positive"] == "down"
+        assert info["layer_metadata"]["vertical_datum"] == tin.vertical_datum
+        assert info["dataset_metadata"] is None
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tin.gpkg"]
+
+
+def test_gpkg_triangles_geometry_and_attributes(tin: SurfaceTin, tmp_path: Path) -> None:
+    out = tmp_path / "tin.gpkg"
+    gpkg.write_gpkg(tin, out)
+    meta, geoms, fields = read(out, "triangles")
+    assert list(meta["fields"]) == ["depth_min", "depth_max", "depth_mean", "slope", "aar", "area"]
+    rings = shapely.get_coordinates(geoms, include_z=True).reshape(tin.n_triangles, 4, 3)
+    expected = corners(tin)
+    # Every coordinate bit-identical, Z = elevation positive up, ring closed and CCW.
+    assert np.array_equal(bits(rings[:, :3]), bits(expected))
+    assert np.array_equal(rings[:, 3], rings[:, 0])
+    assert shapely.is_ccw(shapely.get_exterior_ring(geoms)).all()
+    reference = reference_attributes(tin)
+    for name, values in reference.items():
+        np.testing.assert_allclose(fields[name], values, rtol=1e-9, atol=1e-12, err_msg=name)
+    assert np.array_equal(fields["depth_min"], -expected[:, :, 2].max(axis=1))
+    assert np.array_equal(fields["depth_max"], -expected[:, :, 2].min(axis=1))
+    assert (fields["aar"] > 0).all() and (fields["aar"] <= 0.5 + 1e-12).all()
+
+
+def test_gpkg_vertices_and_edges(tin: SurfaceTin, tmp_path: Path) -> None:
+    out = tmp_path / "tin.gpkg"
+    gpkg.write_gpkg(tin, out)
+    _, points, fields = read(out, "vertices")
+    xyz = shapely.get_coordinates(points, include_z=True)
+    assert np.array_equal(bits(xyz[:, :2]), bits(tin.vertices))
+    assert np.array_equal(bits(xyz[:, 2]), bits(tin.z))  # geometry Z is elevation, up
+    assert np.array_equal(bits(fields["z"]), bits(tin.z))
+    assert np.array_equal(fields["depth"], -tin.z)
+    assert list(fields["source"]) == [VERTEX_SOURCES[s] for s in tin.source]
+
+    _, lines, fields = read(out, "constraint_edges")
+    ends = shapely.get_coordinates(lines, include_z=True).reshape(-1, 2, 3)
+    assert np.array_equal(ends, np.column_stack([tin.vertices, tin.z])[tin.constraint_edges])
+    assert list(fields["kind"]) == [LINE_KINDS[k] for k in tin.constraint_kind]
+
+
+def test_gpkg_sign_of_a_known_sounding(tmp_path: Path) -> None:
+    tin = grid_tin()  # vertex 8 is a sounding 12.5 m deep: z = -12.5
+    gpkg.write_gpkg(tin, tmp_path / "t.gpkg")
+    _, points, fields = read(tmp_path / "t.gpkg", "vertices")
+    assert shapely.get_z(points[8]) == -12.5
+    assert fields["depth"][8] == 12.5
+    _, _, tri = read(tmp_path / "t.gpkg", "triangles")
+    assert tri["depth_max"].max() == 12.5 and tri["depth_min"].min() == 0.0
+
+
+def test_gpkg_metadata_table(tmp_path: Path) -> None:
+    gpkg.write_gpkg(grid_tin(), tmp_path / "t.gpkg")
+    _, _, fields = read(tmp_path / "t.gpkg", gpkg.METADATA_TABLE)
+    rows = dict(zip(fields["key"], fields["value"]))
+    assert rows["z_positive"] == "up" and rows["depth_positive"] == "down"
+    assert rows["vertical_datum"] == "MLLW"
+    assert rows["crs"] == "EPSG:32618"
+    assert json.loads(rows["report"])["soundings_read"] == 9
+
+
+def test_gpkg_without_spatial_index(tmp_path: Path) -> None:
+    gpkg.write_gpkg(random_tin(), tmp_path / "t.gpkg", spatial_index=False)
+    info = pyogrio.read_info(tmp_path / "t.gpkg", layer="triangles")
+    assert info["features"] == random_tin().n_triangles
+
+
+def test_gpkg_failing_write_leaves_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    real = gpkg._write_layer
+
+    def fail_on_vertices(path, layer, *args, **kwargs):
+        if layer.name == "vertices":
+            raise RuntimeError("disk full")
+        real(path, layer, *args, **kwargs)
+
+    monkeypatch.setattr(gpkg, "_write_layer", fail_on_vertices)
+    with pytest.raises(RuntimeError, match="disk full"):
+        write_tin(grid_tin(), tmp_path / "out.gpkg")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_gpkg_overwrite_rules(tmp_path: Path) -> None:
+    out = tmp_path / "out.gpkg"
+    gpkg.write_gpkg(grid_tin(), out)
+    with pytest.raises(OutputError, match="exists"):
+        gpkg.write_gpkg(random_tin(), out)
+    assert pyogrio.read_info(out, layer="triangles")["features"] == 8
+    gpkg.write_gpkg(random_tin(), out, overwrite=True)
+    assert pyogrio.read_info(out, layer="triangles")["features"] == random_tin().n_triangles
+    with pytest.raises(OutputError, match="is an input"):
+        write_tin(grid_tin(), out, overwrite=True, inputs=[out])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.gpkg"]
+
+
+def test_bad_source_code_is_refused(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    t = grid_tin()
+    source = t.source.copy()
+    source[3] = 9
+    with pytest.raises(OutputError, match="vertex 3: code 9"):
+        gpkg.write_gpkg(replace(t, source=source), tmp_path / "t.gpkg")
+    assert list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------------------------------------------ Shapefile
+
+
+def test_shapefile_set(tin: SurfaceTin, tmp_path: Path) -> None:
+    paths = write_tin(tin, tmp_path / "survey.shp")
+    assert paths == [tmp_path / "survey_triangles.shp", tmp_path / "survey_vertices.shp"]
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == sorted(
+        f"survey_{layer}{ext}"
+        for layer in ("triangles", "vertices")
+        for ext in gpkg.SHAPEFILE_PARTS
+    )
+    meta, geoms, fields = read(paths[0])
+    assert meta["crs"] == "EPSG:32618" and meta["geometry_type"] == "Polygon Z"
+    assert len(geoms) == tin.n_triangles
+    assert list(meta["fields"]) == ["depth_min", "depth_max", "depth_mean", "slope", "aar", "area"]
+    # Shapefile rings are clockwise: compare each triangle's corners as a set.
+    rings = shapely.get_coordinates(geoms, include_z=True).reshape(tin.n_triangles, 4, 3)
+    order = np.lexsort(rings[:, :3].transpose(2, 0, 1)[::-1], axis=-1)
+    got = np.take_along_axis(rings[:, :3], order[..., None], axis=1)
+    expected = corners(tin)
+    order = np.lexsort(expected.transpose(2, 0, 1)[::-1], axis=-1)
+    assert np.array_equal(got, np.take_along_axis(expected, order[..., None], axis=1))
+    for name, values in reference_attributes(tin).items():  # DBF keeps 15 decimals
+        np.testing.assert_allclose(fields[name], values, rtol=1e-12, atol=1e-12, err_msg=name)
+
+    meta, points, fields = read(paths[1])
+    assert meta["geometry_type"] == "Point Z"
+    assert np.array_equal(shapely.get_z(points), tin.z)
+    np.testing.assert_allclose(fields["depth"], -tin.z, atol=1e-12)
+    assert list(fields["source"]) == [VERTEX_SOURCES[s] for s in tin.source]
+
+
+def test_shapefile_refuses_any_existing_part(tmp_path: Path) -> None:
+    (tmp_path / "s_vertices.dbf").write_text("old")
+    with pytest.raises(OutputError, match="s_vertices.dbf: exists"):
+        gpkg.write_shapefile(grid_tin(), tmp_path / "s.shp")
+    assert [p.name for p in tmp_path.iterdir()] == ["s_vertices.dbf"]
+
+
+def test_shapefile_overwrite_removes_stale_index(tmp_path: Path) -> None:
+    gpkg.write_shapefile(grid_tin(), tmp_path / "s.shp")
+    (tmp_path / "s_triangles.qix").write_bytes(b"stale")
+    gpkg.write_shapefile(random_tin(), tmp_path / "s.shp", overwrite=True)
+    assert not (tmp_path / "s_triangles.qix").exists()
+    assert pyogrio.read_info(tmp_path / "s_triangles.shp")["features"] == random_tin().n_triangles
+
+
+def test_shapefile_failing_write_leaves_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    real = gpkg._write_layer
+
+    def fail_on_vertices(path, layer, *args, **kwargs):
+        if layer.name == "vertices":
+            raise RuntimeError("disk full")
+        real(path, layer, *args, **kwargs)
+
+    monkeypatch.setattr(gpkg, "_write_layer", fail_on_vertices)
+    with pytest.raises(RuntimeError, match="disk full"):
+        gpkg.write_shapefile(grid_tin(), tmp_path / "s.shp")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_shapefile_input_refused(tmp_path: Path) -> None:
+    survey = tmp_path / "s_vertices.shp"
+    survey.write_bytes(b"input")
+    with pytest.raises(OutputError, match="is an input"):
+        gpkg.write_shapefile(grid_tin(), tmp_path / "s.shp", overwrite=True, inputs=[survey])
+    assert survey.read_bytes() == b"input"
