@@ -285,3 +285,20 @@ def test_format_dispatch(tmp_path: Path) -> None:
     out = tmp_path / "surface.dat"
     write_tin(grid_tin(), out, format="2dm")
     assert out.read_text().startswith("MESH2D\n")
+
+
+def test_empty_tin(tmp_path: Path) -> None:
+    empty = SurfaceTin(
+        vertices=np.empty((0, 2)),
+        z=np.empty(0),
+        source=np.empty(0, dtype=np.uint8),
+        triangles=np.empty((0, 3), dtype=np.int64),
+        constraint_edges=np.empty((0, 2), dtype=np.int64),
+        constraint_kind=np.empty(0, dtype=np.uint8),
+        crs="EPSG:32618",
+    )
+    write_tin(empty, tmp_path / "e.xml")
+    write_tin(empty, tmp_path / "e.2dm")
+    definition = read_landxml(tmp_path / "e.xml").find("lx:Surfaces/lx:Surface/lx:Definition", NS)
+    assert definition.findall("lx:Pnts/lx:P", NS) == []
+    assert read_2dm(tmp_path / "e.2dm")[0][0] == "MESH2D"

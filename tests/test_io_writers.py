@@ -253,3 +253,17 @@ def test_shapefile_input_refused(tmp_path: Path) -> None:
     with pytest.raises(OutputError, match="is an input"):
         gpkg.write_shapefile(grid_tin(), tmp_path / "s.shp", overwrite=True, inputs=[survey])
     assert survey.read_bytes() == b"input"
+
+
+def test_gpkg_without_constraint_edges(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    t = replace(
+        grid_tin(),
+        constraint_edges=np.empty((0, 2), dtype=np.int64),
+        constraint_kind=np.empty(0, dtype=np.uint8),
+    )
+    gpkg.write_gpkg(t, tmp_path / "t.gpkg")
+    info = pyogrio.read_info(tmp_path / "t.gpkg", layer="constraint_edges")
+    assert info["features"] == 0 and info["geometry_type"] == "LineString Z"
+    assert info["crs"] == "EPSG:32618"
