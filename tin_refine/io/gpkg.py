@@ -25,8 +25,13 @@ SQLite but not GDAL metadata. (Not GDAL *dataset* metadata: GDAL copies that int
 Shapefile has no place for any of it beyond its field names.
 
 Speed. Every geometry is WKB built by numpy as one structured array (no Python loop per
-feature) and handed to ``pyogrio.raw.write``. What is left is GDAL's own cost per feature,
-about 3 µs per triangle on the development machine (see ``write_gpkg``).
+feature) and handed to ``pyogrio.raw.write``. What is left is GDAL's own cost per feature:
+on the 2-core development machine (shared, so timings vary) 1e6 soundings, i.e. 2e6
+triangles + 1e6 vertices, took 15-19 s as a GeoPackage (the triangles layer alone ~9 s,
+~220k triangles/s) and ~35 s as Shapefiles; numpy's part is ~2 s of that. Measured
+alternatives: plain ``sqlite3`` ``executemany`` is no faster (its per-row cost matches
+GDAL's, and its row-by-row R-tree insert is far slower than GDAL's bulk build), and
+``pyogrio.write_arrow`` (needs pyarrow) saved about a quarter on the triangles layer.
 """
 
 from __future__ import annotations
@@ -297,8 +302,8 @@ def write_gpkg(
     Atomic: written under a temporary name beside ``path`` and renamed into place; an
     existing ``path`` is replaced only with ``overwrite``; ``path`` may not be one of
     ``inputs``. ``spatial_index`` (default: True) builds each layer's R-tree, which QGIS
-    wants for millions of triangles; it costs about a third more time (GDAL builds it in
-    bulk after the rows).
+    wants for millions of triangles; it cost 0-40 % more time in our runs (GDAL builds it
+    in bulk after the rows).
     """
     path = Path(path)
     check_output(path, [Path(p) for p in inputs], overwrite)
