@@ -35,25 +35,31 @@ def missing_chain_pieces(
     b: np.ndarray,
     tol: float,
     edges: set[tuple[int, int]] | None = None,
+    end_tol: float | None = None,
 ) -> list[tuple[int, int]]:
     """The consecutive vertex pairs along segment ``a``-``b`` that are not mesh edges.
 
-    The mesh vertices within ``tol`` of the segment, ordered along it, must be joined by
-    edges (a chain); ``a`` and ``b`` themselves must be (within ``tol`` of) vertices.
-    Returns ``[]`` when the segment is a chain of edges.
+    The segment's ends are the mesh vertices nearest ``a`` and ``b`` (within ``end_tol``,
+    default ``tol``: a line vertex may have snapped to a sounding); the mesh vertices within
+    ``tol`` of the segment between those, ordered along it, must be joined by edges (a
+    chain). Returns ``[]`` when the segment is a chain of edges, ``[(-1, -1)]`` when an end
+    is not a vertex.
     """
     edges = edge_set(triangles) if edges is None else edges
-    d = b - a
-    length2 = float(d @ d)
-    rel = vertices - a
-    t = rel @ d / length2
-    perp = np.abs(rel[:, 0] * d[1] - rel[:, 1] * d[0]) / np.sqrt(length2)
-    on = np.flatnonzero(
-        (perp <= tol) & (t >= -tol / np.sqrt(length2)) & (t <= 1 + tol / np.sqrt(length2))
-    )
-    chain = on[np.argsort(t[on])]
-    if len(chain) < 2:
+    end_tol = tol if end_tol is None else end_tol
+    ia, da = nearest_vertex(vertices, np.asarray(a, dtype=float))
+    ib, db = nearest_vertex(vertices, np.asarray(b, dtype=float))
+    if da > end_tol or db > end_tol or ia == ib:
         return [(-1, -1)]
+    a, b = vertices[ia], vertices[ib]
+    d = b - a
+    length = float(np.hypot(*d))
+    rel = vertices - a
+    t = rel @ d / (length * length)
+    perp = np.abs(rel[:, 0] * d[1] - rel[:, 1] * d[0]) / length
+    slack = tol / length
+    on = np.flatnonzero((perp <= tol) & (t > slack) & (t < 1 - slack))
+    chain = [ia, *on[np.argsort(t[on])].tolist(), ib]
     bad = []
     for u, v in zip(chain[:-1], chain[1:]):
         if (min(u, v), max(u, v)) not in edges:

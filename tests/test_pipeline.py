@@ -154,16 +154,16 @@ def test_land_polygon_is_removed_and_soundings_on_land_are_counted():
 def test_open_coastline_removes_the_side_without_soundings():
     xy, z = _grid_soundings()
     keep = xy[:, 1] > 30.0  # water north of the shore
-    shore = [[-1.0, 25.0], [50.0, 28.0], [101.0, 24.0]]
-    far = [[-1.0, -1.0], [101.0, -1.0]]  # land points without depth: the hull corners
-    xy2 = np.concatenate([xy[keep], far])
-    z2 = np.concatenate([z[keep], [2.0, 2.0]])
-    # the corners are land heights given as "soundings" here; the rule is about regions
-    s = build_tin(_survey([_lines([shore], "coastline")], (xy2, z2)))
+    # A headland: the line's ends are on the hull, the land between it and the hull
+    # holds no sounding.
+    shore = [[-5.0, 0.0], [50.0, 25.0], [105.0, 0.0]]
+    s = build_tin(_survey([_lines([shore], "coastline")], (xy[keep], z[keep])))
     cen = sc.centroids(s)
-    assert (cen[:, 1] > 24.0).all()
+    below = cen[:, 1] < 25.0 - np.abs(cen[:, 0] - 50.0) * 25.0 / 55.0
+    assert not below.any()
+    assert s.report["triangles_removed_land"] > 0
     coast = s.source == VERTEX_SOURCES.index("coastline")
-    assert (s.z[coast] == 0.0).all()
+    assert coast.sum() >= 3 and (s.z[coast] == 0.0).all()
 
 
 def test_boundary_clips_outside_triangles():

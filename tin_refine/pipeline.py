@@ -418,21 +418,32 @@ def _inside_any(points: np.ndarray, layers: list[Lines]) -> np.ndarray:
         is_last = np.zeros(len(xy), dtype=bool)
         is_last[parts[1:] - 1] = True
         starts = np.flatnonzero(~is_last)
-        a, b = xy[starts], xy[starts + 1]
         part_of = np.searchsorted(parts, starts, side="right") - 1
-        _, feature = np.unique(np.asarray(ln.fid)[part_of], return_inverse=True)
-        n_feat = int(feature.max()) + 1 if len(feature) else 0
-        for lo in range(0, len(points), 256):
-            q = points[lo : lo + 256]
-            qx, qy = q[:, :1], q[:, 1:2]
+        feature = np.asarray(ln.fid)[part_of]
+        # Edges grouped by feature; each polygon is tested only against the points in its
+        # bounding box (a chart has hundreds of small land polygons).
+        by_feature = np.argsort(feature, kind="stable")
+        starts, feature = starts[by_feature], feature[by_feature]
+        bounds = np.flatnonzero(np.r_[True, feature[1:] != feature[:-1], True])
+        for lo, hi in zip(bounds[:-1], bounds[1:]):
+            a, b = xy[starts[lo:hi]], xy[starts[lo:hi] + 1]
+            ring = np.concatenate([a, b])
+            (x0, y0), (x1, y1) = ring.min(axis=0), ring.max(axis=0)
+            cand = np.flatnonzero(
+                ~inside
+                & (points[:, 0] >= x0)
+                & (points[:, 0] <= x1)
+                & (points[:, 1] >= y0)
+                & (points[:, 1] <= y1)
+            )
+            if len(cand) == 0:
+                continue
+            qx, qy = points[cand, :1], points[cand, 1:2]
             straddle = (a[:, 1] > qy) != (b[:, 1] > qy)
             with np.errstate(divide="ignore", invalid="ignore"):
                 x_cross = a[:, 0] + (qy - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
-            hits = straddle & (qx < x_cross)
-            per_feature = np.zeros((len(q), max(n_feat, 1)), dtype=np.int64)
-            for f in range(n_feat):
-                per_feature[:, f] = hits[:, feature == f].sum(axis=1)
-            inside[lo : lo + 256] |= (per_feature % 2 == 1).any(axis=1)
+            crossings = (straddle & (qx < x_cross)).sum(axis=1)
+            inside[cand[crossings % 2 == 1]] = True
     return inside
 
 
@@ -496,10 +507,8 @@ def _compact(survey, tin, z, source, lines: _Constraints, keep) -> SurfaceTin:
     edges = tin.constraint_edges
     kinds = lines.kind[tin.constraint_edge_segment] if len(edges) else np.empty(0, np.uint8)
     # A constraint edge survives when it is an edge of a kept triangle.
-    kept_edges = _edges_of(triangles)
-    a, b = edges[:, 0], edges[:, 1]
-    key = a * tin.n_vertices + b
-    on_kept = np.isin(key, kept_edges[:, 0] * tin.n_vertices + kept_edges[:, 1])
+    n = tin.n_vertices
+    on_kept = _is_member(edges[:, 0] * n + edges[:, 1], _edge_keys(triangles, n))
     return SurfaceTin(
         vertices=np.ascontiguousarray(tin.vertices[used]),
         z=z[used],
@@ -512,6 +521,18 @@ def _compact(survey, tin, z, source, lines: _Constraints, keep) -> SurfaceTin:
     )
 
 
-def _edges_of(triangles: np.ndarray) -> np.ndarray:
-    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    return np.unique(np.sort(e, axis=1), axis=0)
+def _is_member(keys: np.ndarray, pool: np.ndarray) -> np.ndarray:
+    """``np.isin`` for int64 keys by sort and binary search (isin hashes, slower here)."""
+    if len(pool) == 0:
+        return np.zeros(len(keys), dtype=bool)
+    pool = np.sort(pool)
+    at = np.minimum(np.searchsorted(pool, keys), len(pool) - 1)
+    return pool[at] == keys
+
+
+def _edge_keys(triangles: np.ndarray, n_vertices: int) -> np.ndarray:
+    """Each triangle edge as one int64 ``lower * n + higher`` (edges shared twice appear
+    twice; callers only test membership)."""
+    a = triangles.ravel()
+    b = triangles[:, [1, 2, 0]].ravel()
+    return np.minimum(a, b) * n_vertices + np.maximum(a, b)
