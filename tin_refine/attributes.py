@@ -1,0 +1,64 @@
+"""Per-triangle figures of a TIN, numpy only.
+
+The same numbers as the GeoPackage/Shapefile writer's (``tin_refine.io.gpkg``) in a module
+without pyogrio/pyproj/shapely, so that the QGIS plugin can import it inside QGIS's own
+Python; tests/test_qgis_plugin.py checks the two agree bit for bit (the writer can import
+these instead of keeping its copy).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+#: Fields of the ``triangles`` layer, in this order.
+TRIANGLE_FIELDS = ("depth_min", "depth_max", "depth_mean", "slope", "aar", "area")
+
+
+def triangle_corners(tin: Any) -> np.ndarray:
+    """``(T, 3, 3)`` float64: X, Y, Z of each triangle's three vertices, in order.
+
+    ``tin`` has ``vertices`` (K, 2), ``z`` (K,) elevation positive up and ``triangles``
+    (T, 3), as :class:`tin_refine.survey.SurfaceTin`.
+    """
+    xyz = np.empty((len(tin.vertices), 3), dtype=np.float64)
+    xyz[:, :2] = tin.vertices
+    xyz[:, 2] = tin.z
+    return xyz[np.asarray(tin.triangles, dtype=np.int64).reshape(-1, 3)]
+
+
+def triangle_attributes(tin: Any, corners: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Per-triangle figures of the ``triangles`` layer (:data:`TRIANGLE_FIELDS`), float64.
+
+    Depths are positive down (``-z``). Computed from edge vectors relative to each
+    triangle's first vertex, so UTM coordinates near 5e6 keep their precision. ``slope`` is
+    the angle in degrees between the triangle's plane and the horizontal, assuming Z and
+    the CRS share a unit (metres); ``aar`` is ``8 A² / (a b c (a + b + c))`` = inradius /
+    circumradius in plan (0.5 for an equilateral triangle, 0 for a degenerate one);
+    ``area`` the plan area. ``corners`` is :func:`triangle_corners`, if the caller has it.
+    """
+    if corners is None:
+        corners = triangle_corners(tin)
+    e1 = corners[:, 1] - corners[:, 0]  # (T, 3): dx, dy, dz
+    e2 = corners[:, 2] - corners[:, 0]
+    # Normal of the plane: e1 × e2; nz is twice the signed plan area (> 0 for CCW).
+    nx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+    ny = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+    nz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    area = 0.5 * np.abs(nz)
+    slope = np.degrees(np.arctan2(np.hypot(nx, ny), np.abs(nz)))
+    a = np.hypot(e2[:, 0] - e1[:, 0], e2[:, 1] - e1[:, 1])
+    b = np.hypot(e2[:, 0], e2[:, 1])
+    c = np.hypot(e1[:, 0], e1[:, 1])
+    denominator = a * b * c * (a + b + c)
+    aar = np.divide(8.0 * area * area, denominator, out=np.zeros_like(area), where=denominator > 0)
+    z = corners[:, :, 2]
+    return {
+        "depth_min": -z.max(axis=1),
+        "depth_max": -z.min(axis=1),
+        "depth_mean": -(z[:, 0] + z[:, 1] + z[:, 2]) / 3.0,
+        "slope": slope,
+        "aar": aar,
+        "area": area,
+    }
