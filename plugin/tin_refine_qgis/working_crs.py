@@ -1,0 +1,228 @@
+"""One projected working CRS for a survey, with QGIS's own PROJ (the twin of
+``tin_refine.io.crs``, which uses pyproj for the command line).
+
+The rule is the command line's: the CRS asked for (it must be projected); else the CRS of
+the first soundings when it is projected; else (geographic soundings, e.g. a chart in
+WGS 84) the UTM zone of the centre of the data's longitude/latitude extent, on the
+soundings' datum when QGIS's CRS database has UTM zones for it (NAD83 → EPSG:269zz,
+ETRS89 → EPSG:258zz), else WGS 84 (EPSG:326zz north, 327zz south): the zone pyproj picks
+for the command line on the same data. Every input is transformed with one
+``QgsCoordinateTransform`` per source CRS, applied to a whole layer's coordinates at once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sqlite3
+from typing import Union
+
+import numpy as np
+from qgis.core import (
+    QgsApplication,
+    QgsCoordinateReferenceSystem,
+    QgsCoordinateTransform,
+    QgsCoordinateTransformContext,
+    QgsCsException,
+    QgsLineString,
+    QgsPoint,
+)
+
+from tin_refine.errors import SurveyError
+from tin_refine.survey import Lines, Points, Survey
+
+from .reader import crs_label, wkb_xyz
+
+Input = Union[Points, Lines]
+WGS84 = "EPSG:4326"
+
+
+def to_working_crs(
+    soundings: list[tuple[Points, QgsCoordinateReferenceSystem]],
+    lines: list[tuple[Lines, QgsCoordinateReferenceSystem]],
+    context: QgsCoordinateTransformContext,
+    crs: QgsCoordinateReferenceSystem | None = None,
+) -> tuple[Survey, QgsCoordinateReferenceSystem]:
+    """Every input transformed into one projected working CRS, as a :class:`Survey`, and
+    that CRS. An input without a CRS is refused; inputs carrying Z must agree on their
+    vertical datum. ``Survey.notes`` says which CRS was chosen and warns when the data
+    spans more than one UTM zone."""
+    if not soundings:
+        raise SurveyError("no soundings given")
+    inputs = [*soundings, *lines]
+    for item, item_crs in inputs:
+        if item_crs is None or not item_crs.isValid():
+            raise SurveyError(f"{item.source}: no CRS; set the layer's CRS")
+    notes: list[str] = []
+    extent = lonlat_extent(inputs, context)
+    first_crs = soundings[0][1]
+    if crs is not None and crs.isValid():
+        if crs.isGeographic():
+            raise SurveyError(
+                f"CRS {crs.authid() or crs.description()}: the working CRS must be projected "
+                "(metres)"
+            )
+        target = crs
+    elif not first_crs.isGeographic():
+        target = first_crs
+    else:
+        target = utm_crs(extent, first_crs)
+        notes.append(
+            f"geographic input projected to {target.description()} ({crs_label(target)}) "
+            "for the data's extent"
+        )
+    zones = utm_zones(extent)
+    if len(zones) > 1:
+        notes.append(
+            f"survey spans UTM zones {', '.join(str(z) for z in zones)}; "
+            f"working CRS {target.description()}"
+        )
+    label = crs_label(target)
+    out: list[Input] = []
+    for item, source in inputs:
+        if source == target:
+            out.append(dataclasses.replace(item, crs=label))
+        else:
+            transform = QgsCoordinateTransform(source, target, context)
+            out.append(_transform(item, transform, label))
+    survey = Survey(
+        soundings=[p for p in out if isinstance(p, Points)],
+        lines=[ln for ln in out if isinstance(ln, Lines)],
+        crs=label,
+        vertical_datum=vertical_datum([item for item, _ in inputs]),
+        notes=notes,
+    )
+    return survey, target
+
+
+def utm_crs(
+    extent: tuple[float, float, float, float], like: QgsCoordinateReferenceSystem | None = None
+) -> QgsCoordinateReferenceSystem:
+    """The UTM zone holding the centre of ``(west, south, east, north)``, on ``like``'s
+    datum when the CRS database has that zone for it, else on WGS 84."""
+    west, south, east, north = extent
+    lon, lat = (west + east) / 2.0, (south + north) / 2.0
+    zone = _zone(lon)
+    hemisphere = "N" if lat >= 0 else "S"
+    if like is not None and like.isValid():
+        datum = like.description()
+        if datum and datum != "WGS 84":
+            found = _by_name(f"{datum} / UTM zone {zone}{hemisphere}")
+            if found is not None:
+                return found
+    code = (32600 if hemisphere == "N" else 32700) + zone
+    return QgsCoordinateReferenceSystem(f"EPSG:{code}")
+
+
+def utm_zones(extent: tuple[float, float, float, float]) -> list[int]:
+    """UTM zone numbers (1…60) spanned by the extent's longitudes."""
+    west, _, east, _ = extent
+    return list(range(_zone(west), _zone(east) + 1))
+
+
+def lonlat_extent(
+    inputs: list[tuple[Input, QgsCoordinateReferenceSystem]],
+    context: QgsCoordinateTransformContext,
+) -> tuple[float, float, float, float]:
+    """(west, south, east, north) of every input in degrees (WGS 84: the datum shift is
+    far below what choosing a UTM zone needs)."""
+    wgs84 = QgsCoordinateReferenceSystem(WGS84)
+    boxes = []
+    for item, source in inputs:
+        if len(item.xy) == 0:
+            continue
+        xy = item.xy
+        if not source.isGeographic():
+            xy = transform_xy(xy, QgsCoordinateTransform(source, wgs84, context))
+        boxes.append(
+            (np.nanmin(xy[:, 0]), np.nanmin(xy[:, 1]), np.nanmax(xy[:, 0]), np.nanmax(xy[:, 1]))
+        )
+    box = np.asarray(boxes, dtype=np.float64)
+    return (
+        float(box[:, 0].min()),
+        float(box[:, 1].min()),
+        float(box[:, 2].max()),
+        float(box[:, 3].max()),
+    )
+
+
+def transform_xy(xy: np.ndarray, transform: QgsCoordinateTransform) -> np.ndarray:
+    """(n, 2) coordinates through ``transform`` in one call (a QgsLineString transformed in
+    C++), NaN where a point cannot be transformed."""
+    if len(xy) == 0:
+        return np.empty((0, 2))
+    if len(xy) == 1:
+        xy = np.vstack([xy, xy])
+        return transform_xy(xy, transform)[:1]
+    line = QgsLineString(xy[:, 0].tolist(), xy[:, 1].tolist())
+    try:
+        line.transform(transform)
+    except QgsCsException:
+        return _transform_each(xy, transform)
+    return np.ascontiguousarray(wkb_xyz(bytes(line.asWkb()))[:, :2])
+
+
+def _transform_each(xy: np.ndarray, transform: QgsCoordinateTransform) -> np.ndarray:
+    """Point by point, so the failing points are known (only after a failed batch)."""
+    out = np.full(xy.shape, np.nan)
+    for i, (x, y) in enumerate(xy):
+        point = QgsPoint(float(x), float(y))
+        try:
+            point.transform(transform)
+        except QgsCsException:
+            continue
+        out[i] = point.x(), point.y()
+    return out
+
+
+def vertical_datum(inputs: list[Input]) -> str | None:
+    """The one vertical datum of the inputs that carry Z; disagreeing datums are refused."""
+    stated: dict[str, str] = {}
+    for item in inputs:
+        if item.vertical_datum and not np.isnan(item.z).all():
+            stated.setdefault(item.vertical_datum, item.source)
+    if len(stated) > 1:
+        listed = ", ".join(f"{source}: {datum}" for datum, source in stated.items())
+        raise SurveyError(f"inputs are on different vertical datums ({listed})")
+    return next(iter(stated), None)
+
+
+# --- helpers --------------------------------------------------------------------------------
+
+
+def _zone(lon: float) -> int:
+    return int(min(max(math.floor((lon + 180.0) / 6.0) + 1, 1), 60))
+
+
+def _by_name(description: str) -> QgsCoordinateReferenceSystem | None:
+    """The non-deprecated EPSG CRS of that exact name in QGIS's CRS database, if any."""
+    try:
+        with sqlite3.connect(
+            f"file:{QgsApplication.srsDatabaseFilePath()}?mode=ro", uri=True
+        ) as db:
+            row = db.execute(
+                "SELECT auth_name, auth_id FROM tbl_srs WHERE description = ? AND "
+                "deprecated = 0 AND auth_name = 'EPSG' ORDER BY CAST(auth_id AS INTEGER) LIMIT 1",
+                (description,),
+            ).fetchone()
+    except sqlite3.Error:
+        row = None
+    if row is None:
+        return None
+    found = QgsCoordinateReferenceSystem(f"{row[0]}:{row[1]}")
+    return found if found.isValid() and not found.isGeographic() else None
+
+
+def _transform(item: Input, transform: QgsCoordinateTransform, label: str | None) -> Input:
+    xy = transform_xy(np.asarray(item.xy, dtype=np.float64), transform)
+    bad = ~np.isfinite(xy).all(axis=1)
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        if isinstance(item, Points):
+            feature = item.fid[first]
+        else:
+            feature = item.fid[int(np.searchsorted(item.parts, first, side="right") - 1)]
+        raise SurveyError(
+            f"{item.source}: feature {feature}: coordinates outside the working CRS's domain"
+        )
+    return dataclasses.replace(item, xy=np.ascontiguousarray(xy, dtype=np.float64), crs=label)
