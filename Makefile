@@ -2,7 +2,7 @@
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 
-.PHONY: ci venv dev test test-thorough lint rust-check
+.PHONY: ci venv dev test test-thorough lint rust-check plugin-zip
 
 ci:
 	bash .ci/run
@@ -29,3 +29,7 @@ lint:
 
 rust-check:
 	cargo test --workspace
+
+# The QGIS plugin as the zip "Install from ZIP" accepts (tin_refine_qgis/ at its root).
+plugin-zip:
+	python3 scripts/plugin_zip.py --output dist/tin_refine_qgis.zip
