@@ -59,21 +59,18 @@ def install_text() -> str:
     per line: fit for the help panel and for an error message)."""
     wheel = f"tin_refine-{VERSION}-cp39-abi3-<platform>.whl"
     return (
-        "tin-refine needs its core, the Python package tin_refine "
-        f"{VERSION} (one compiled wheel, {wheel}), installed into the Python that QGIS "
-        "runs; numpy comes from QGIS's own Python, so install the wheel without its "
-        "dependencies.\n"
-        "Debian/Ubuntu QGIS (Python 3.11 on Debian 12): "
-        f"/usr/bin/python3 -m pip install --user --no-deps {wheel} "
-        "(Debian 12's pip also wants --break-system-packages with --user; with --no-deps it "
-        "only writes to ~/.local). "
-        f"On this machine the wheel's platform tag looks like {wheel_platform()}.\n"
-        "Windows (OSGeo4W or the standalone installer): in the OSGeo4W Shell, "
-        f"python -m pip install --no-deps {wheel}.\n"
-        "macOS (QGIS.app): /Applications/QGIS.app/Contents/MacOS/bin/python3 -m pip install "
-        f"--user --no-deps {wheel}.\n"
-        "Never install GDAL, shapely, pyproj, rasterio or h5py from pip into QGIS: they bundle "
-        "their own libraries and crash QGIS. Restart QGIS after installing. "
+        f"tin-refine needs its core, the Python package tin_refine {VERSION}: one compiled "
+        f"wheel ({wheel}, on this machine <platform> looks like {wheel_platform()}), "
+        "installed into the Python that QGIS runs. numpy comes from QGIS's own Python, so "
+        "install the wheel without its dependencies.\n"
+        f"Debian/Ubuntu QGIS: /usr/bin/python3 -m pip install --user --no-deps {wheel} "
+        "(Debian 12's pip refuses --user installs unless you add --break-system-packages; "
+        "with --user --no-deps it writes only to ~/.local, never to the system).\n"
+        f"Windows (OSGeo4W Shell): python -m pip install --no-deps {wheel}.\n"
+        "macOS: /Applications/QGIS.app/Contents/MacOS/bin/python3 -m pip install --user "
+        f"--no-deps {wheel}.\n"
+        "Do not pip-install GDAL, shapely, pyproj, rasterio or h5py into QGIS: those wheels "
+        "bundle their own libraries and can crash QGIS. Restart QGIS after installing. "
         "See the plugin's README.md."
     )
 
@@ -81,10 +78,12 @@ def install_text() -> str:
 def missing_message() -> str:
     """One line for an error: why the core did not import and what to run."""
     wheel = f"tin_refine-{VERSION}-cp39-abi3-<platform>.whl"
+    reason = (str(IMPORT_ERROR).strip().splitlines() or [type(IMPORT_ERROR).__name__])[0]
     return (
-        f"the tin_refine core is not installed in QGIS's Python ({IMPORT_ERROR}); install it "
+        f"the tin_refine core is not installed in QGIS's Python ({reason}); install it "
         f"with: /usr/bin/python3 -m pip install --user --no-deps {wheel} (Debian's QGIS; "
-        "numpy comes from QGIS's Python; see the plugin's README.md) and restart QGIS"
+        "Debian 12 also needs --break-system-packages; numpy comes from QGIS's Python; see "
+        "the plugin's README.md), then restart QGIS"
     )
 
 
