@@ -386,6 +386,29 @@ def test_cancel_between_stages_leaves_no_output(run, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@needs_qgis
+def test_a_sink_failing_part_way_removes_the_files_it_made(run, tmp_path, monkeypatch):
+    from qgis.core import QgsProcessingException
+    from tin_refine_qgis import sinks
+
+    real = sinks.write_layer
+
+    def failing(sink, tin, layer, progress):
+        if layer == "vertices":
+            raise RuntimeError("could not write the vertices layer: disk full")
+        return real(sink, tin, layer, progress)
+
+    monkeypatch.setattr(sinks, "write_layer", failing)
+    outputs = {
+        "OUTPUT_TRIANGLES": str(tmp_path / "t.gpkg"),
+        "OUTPUT_VERTICES": str(tmp_path / "v.gpkg"),
+        "OUTPUT_EDGES": str(tmp_path / "e.gpkg"),
+    }
+    with pytest.raises(QgsProcessingException, match="^could not write the vertices layer"):
+        run(harbour_parameters(**outputs))
+    assert list(tmp_path.iterdir()) == []
+
+
 # --- the plugin's TIN is the CLI's ----------------------------------------------------------
 
 

@@ -10,6 +10,7 @@ any sink exists, so no half-written layer or file is left behind.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -429,40 +430,55 @@ class BuildTinAlgorithm(QgsProcessingAlgorithm):
                 raise QgsProcessingException(f"{target}: is an input; refusing to overwrite it")
 
     def _write(self, surface, target, parameters, context, feedback) -> dict:
+        """Every TIN layer into its sink. A sink that fails part-way has its new file
+        removed, and so have the files written before it: no half-written output."""
         from . import sinks
 
         _progress(feedback, "write", 0.0)
         results = {}
+        created: list[str] = []  # files this run made (not ones it added a table to)
         wanted = [
             (name, layer)
             for name, layer in _OUTPUTS
             if name == "OUTPUT_TRIANGLES" or parameters.get(name) is not None
         ]
-        for k, (name, layer) in enumerate(wanted):
-            sink, dest = self.parameterAsSink(
-                parameters,
-                name,
-                context,
-                sinks.fields_of(layer),
-                sinks.GEOMETRY_TYPES[layer],
-                target,
-            )
-            if sink is None:
-                if name == "OUTPUT_TRIANGLES":
-                    raise QgsProcessingException(self.invalidSinkError(parameters, name))
-                continue
+        try:
+            for k, (name, layer) in enumerate(wanted):
+                path = _destination_path(self.parameterAsOutputLayer(parameters, name, context))
+                is_new = bool(path) and not os.path.exists(path)
+                sink, dest = self.parameterAsSink(
+                    parameters,
+                    name,
+                    context,
+                    sinks.fields_of(layer),
+                    sinks.GEOMETRY_TYPES[layer],
+                    target,
+                )
+                if sink is None:
+                    if name == "OUTPUT_TRIANGLES":
+                        raise QgsProcessingException(self.invalidSinkError(parameters, name))
+                    continue
+                if is_new:
+                    created.append(path)
 
-            def step(fraction: float, k: int = k) -> None:
-                _progress(feedback, "write", (k + fraction) / len(wanted))
+                def step(fraction: float, k: int = k) -> None:
+                    _progress(feedback, "write", (k + fraction) / len(wanted))
 
-            try:
-                sinks.write_layer(sink, surface, layer, step)
-            except RuntimeError as exc:
-                raise QgsProcessingException(_one_line(exc)) from None
-            finally:
-                del sink  # flush and close the file now, not at garbage collection
-            results[name] = dest
-        return results
+                try:
+                    sinks.write_layer(sink, surface, layer, step)
+                finally:
+                    del sink  # flush and close the file now, not at garbage collection
+                results[name] = dest
+        except (RuntimeError, OSError, QgsProcessingException) as exc:
+            failure = _one_line(exc)
+        else:
+            return results
+        # Out of the except block: its traceback (and the frames holding the sink) is gone,
+        # so the sink is closed before its file is removed.
+        for path in created:
+            with contextlib.suppress(OSError):
+                os.remove(path)
+        raise QgsProcessingException(failure)
 
 
 def _sign_parameter(name: str, description: str) -> QgsProcessingParameterEnum:
