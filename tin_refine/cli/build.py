@@ -129,6 +129,12 @@ def add_parser(sub: Any) -> None:
     r.add_argument(
         "--check", action="store_true", help="validate the TIN with exact predicates before writing"
     )
+    p.add_argument(
+        "--report-html",
+        type=Path,
+        metavar="OUT.html",
+        help="write a self-contained HTML quality report (needs matplotlib)",
+    )
     add_output_flags(p)
     p.set_defaults(run=run, done=done)
 
@@ -229,6 +235,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     # Refuse bad outputs before the work, not after.
     for out in args.output:
         check_output(out, inputs, args.overwrite)
+    if args.report_html:
+        from ..products.report import check_report_output
+
+        check_report_output(args.report_html, inputs, args.overwrite)
     if len(set(map(str, args.output))) != len(args.output):
         raise CliError("the same output is given twice")
 
@@ -269,4 +279,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     }
     summary["outputs"] = [str(o) for o in args.output]
     summary["geodesic"] = geodesic_summary(survey)
+    if args.report_html:
+        from ..products.report import write_report_html
+
+        write_report_html(surface, args.report_html, summary=summary, overwrite=args.overwrite)
     return summary
