@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 from pyogrio import raw
 
+from ..attributes import triangle_attributes, triangle_corners
 from ..errors import OutputError
 from ..survey import LINE_KINDS, VERTEX_SOURCES, SurfaceTin
 from .atomic import atomic_path, check_output
@@ -81,49 +82,7 @@ class VectorLayer:
 # --------------------------------------------------------------------------- attributes
 
 
-def triangle_corners(tin: SurfaceTin) -> np.ndarray:
-    """``(T, 3, 3)`` float64: X, Y, Z of each triangle's three vertices, in order."""
-    xyz = np.empty((tin.n_vertices, 3), dtype=np.float64)
-    xyz[:, :2] = tin.vertices
-    xyz[:, 2] = tin.z
-    return xyz[np.asarray(tin.triangles, dtype=np.int64).reshape(-1, 3)]
-
-
-def triangle_attributes(
-    tin: SurfaceTin, corners: np.ndarray | None = None
-) -> dict[str, np.ndarray]:
-    """Per-triangle figures written to the ``triangles`` layer, as float64 arrays.
-
-    Computed from edge vectors relative to each triangle's first vertex, so UTM
-    coordinates near 5e6 keep their precision. ``slope`` is the angle between the
-    triangle's plane and the horizontal, assuming Z and the CRS share a unit (metres);
-    ``aar`` is ``8 A² / (a b c (a + b + c))`` = inradius / circumradius in plan.
-    ``corners`` is :func:`triangle_corners`, if the caller has it already.
-    """
-    if corners is None:
-        corners = triangle_corners(tin)
-    e1 = corners[:, 1] - corners[:, 0]  # (T, 3): dx, dy, dz
-    e2 = corners[:, 2] - corners[:, 0]
-    # Normal of the plane: e1 × e2; nz is twice the signed plan area (> 0 for CCW).
-    nx = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
-    ny = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
-    nz = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    area = 0.5 * np.abs(nz)
-    slope = np.degrees(np.arctan2(np.hypot(nx, ny), np.abs(nz)))
-    a = np.hypot(e2[:, 0] - e1[:, 0], e2[:, 1] - e1[:, 1])
-    b = np.hypot(e2[:, 0], e2[:, 1])
-    c = np.hypot(e1[:, 0], e1[:, 1])
-    denominator = a * b * c * (a + b + c)
-    aar = np.divide(8.0 * area * area, denominator, out=np.zeros_like(area), where=denominator > 0)
-    z = corners[:, :, 2]
-    return {
-        "depth_min": -z.max(axis=1),
-        "depth_max": -z.min(axis=1),
-        "depth_mean": -(z[:, 0] + z[:, 1] + z[:, 2]) / 3.0,
-        "slope": slope,
-        "aar": aar,
-        "area": area,
-    }
+# The figures live in tin_refine.attributes (numpy only) so the QGIS plugin shares them.
 
 
 # --------------------------------------------------------------------------------- WKB
