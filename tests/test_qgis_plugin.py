@@ -831,26 +831,10 @@ def test_qgis_process_runs_the_installed_zip(tmp_path):
 
 
 def test_triangle_attributes_are_the_gpkg_writers():
-    """The plugin's per-triangle figures come from tin_refine.attributes; the CLI's
-    GeoPackage writer must give the same numbers (needs pyogrio: the venv leg)."""
+    """The plugin's per-triangle figures and the CLI's GeoPackage writer's are one function
+    (tin_refine.attributes), so they cannot drift apart (needs pyogrio: the venv leg)."""
     attributes = pytest.importorskip("tin_refine.attributes")
     pytest.importorskip("pyogrio")
     gpkg = pytest.importorskip("tin_refine.io.gpkg")
-    from tin_refine.survey import SurfaceTin
-
-    rng = np.random.default_rng(11)
-    vertices = rng.uniform(0, 100, (40, 2)) + [370_000, 4_250_000]
-    import tin_refine
-
-    tin = tin_refine.delaunay(vertices)
-    surface_tin = SurfaceTin(
-        vertices=tin.vertices, z=rng.uniform(-20, 0, len(tin.vertices)),
-        source=np.zeros(len(tin.vertices), np.uint8), triangles=tin.triangles,
-        constraint_edges=np.empty((0, 2), np.int64), constraint_kind=np.empty(0, np.uint8),
-        crs="EPSG:32618",
-    )  # fmt: skip
-    ours = attributes.triangle_attributes(surface_tin)
-    theirs = gpkg.triangle_attributes(surface_tin)
-    assert list(ours) == list(theirs) == list(attributes.TRIANGLE_FIELDS)
-    for name in ours:
-        np.testing.assert_array_equal(ours[name], theirs[name])
+    assert gpkg.triangle_attributes is attributes.triangle_attributes
+    assert gpkg.triangle_corners is attributes.triangle_corners
