@@ -238,6 +238,13 @@ def test_bad_inputs_give_one_line_and_no_output(tmp_path, capsys):
     nocrs = tmp_path / "nocrs.gpkg"
     _write_points(nocrs, xy, rng.uniform(1, 5, 50), crs=None)
     _one_line_error(capsys, ["build", str(nocrs), "-o", str(out)], "nocrs.gpkg", "CRS")
+    # the GeoPackage spec's "undefined geographic SRS" (srs_id 0) is no CRS either
+    import sqlite3
+
+    with sqlite3.connect(nocrs) as con:
+        con.execute("UPDATE gpkg_geometry_columns SET srs_id = 0")
+        con.execute("UPDATE gpkg_contents SET srs_id = 0")
+    _one_line_error(capsys, ["build", str(nocrs), "-o", str(out)], "nocrs.gpkg", "no CRS")
 
     nanz = tmp_path / "nanz.gpkg"
     z = rng.uniform(1, 5, 50)

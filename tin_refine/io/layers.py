@@ -159,6 +159,10 @@ def crs_string(crs: Any) -> str | None:
     import pyproj
 
     parsed = pyproj.CRS.from_user_input(crs)
+    # A GeoPackage written without a CRS points at the spec's "undefined" systems (srs_id
+    # -1 / 0), which GDAL hands back as a real-looking CRS: that is no CRS.
+    if parsed.name.lower().startswith("undefined"):
+        return None
     authority = parsed.to_authority(min_confidence=90)
     if authority is not None:
         return f"{authority[0]}:{authority[1]}"
