@@ -11,7 +11,7 @@ from .. import api
 from ..pipeline import MERGE_RULES, STEINER_Z, BuildOptions, build_tin
 from .common import CliError, Log, add_output_flags
 
-STAGES = ("read", "merge", "snap", "engine", "z", "domain", "write")
+STAGES = ("read", "merge", "snap", "engine", "check", "z", "domain", "write")
 
 # Layers of an S-57 cell named without a layer: what each input role reads.
 S57_DEFAULTS = {
@@ -230,7 +230,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from ..io.writers import write_tin
 
     started = time.perf_counter()
-    log = Log(args.quiet, STAGES)
+    stages = STAGES if args.check else tuple(s for s in STAGES if s != "check")
+    log = Log(args.quiet, stages)
     inputs = input_paths(args)
     # Refuse bad outputs before the work, not after.
     for out in args.output:
