@@ -28,3 +28,15 @@ def interpolate(
     queries: np.ndarray,
     outside: str = "nan",
 ) -> tuple[np.ndarray, np.ndarray]: ...
+def grid_tin(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    z: np.ndarray,
+    measured: np.ndarray,
+    x0: float,
+    y_top: float,
+    cell: float,
+    nx: int,
+    ny: int,
+    threads: int = 0,
+) -> dict[str, np.ndarray]: ...

@@ -24,7 +24,7 @@ import numpy as np
 from . import _core
 from .errors import InputError
 
-__all__ = ["interpolate", "merge_close", "nearest_within", "triangle_regions"]
+__all__ = ["grid_tin", "interpolate", "merge_close", "nearest_within", "triangle_regions"]
 
 # The engine numbers vertices with u32 and keeps the largest value as "none".
 _MAX_INDEX = 2**32 - 2
@@ -202,3 +202,94 @@ def interpolate(
     zs = np.ascontiguousarray(zs, dtype=np.float64)
     qs = _coordinates(queries, "queries")
     return _call(_core.interpolate, verts, tris, zs, qs, outside)
+
+
+def grid_tin(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    z: np.ndarray,
+    measured: np.ndarray,
+    x0: float,
+    y_top: float,
+    cell: float,
+    nx: int,
+    ny: int,
+    *,
+    threads: int = 0,
+) -> dict[str, np.ndarray]:
+    """Rasterise a TIN onto a north-up grid by linear interpolation at the cell centres.
+
+    The grid has the GDAL geotransform ``(x0, cell, 0, y_top, 0, -cell)``: cell ``(row j,
+    column i)`` has its centre at ``x0 + (i + 0.5) * cell``, ``y_top - (j + 0.5) * cell``.
+    Inside tests are exact. A centre on an edge or vertex shared by several triangles goes
+    to exactly one of them (the one holding the centre pushed an infinitesimal step east,
+    then north); a centre on the domain boundary (hull, land holes) is inside. At a vertex
+    the value is its ``z`` exactly; on an edge, linear along that edge alone.
+
+    Parameters
+    ----------
+    vertices : (V, 2) array of float
+    triangles : (T, 3) array of int, indices into ``vertices``
+    z : (V,) array of float
+    measured : (V,) array of bool, True for measured vertices (soundings)
+    x0, y_top, cell : float, the grid's top-left corner and cell size (> 0)
+    nx, ny : int, columns and rows
+    threads : int, worker threads (default: 0, the machine's cores up to 8); the result
+        does not depend on it
+
+    Returns
+    -------
+    dict of (ny, nx) arrays, row 0 at the top:
+    ``values`` float32 (NaN outside every triangle), ``triangle`` int32 (the owning
+    triangle, -1 outside), ``measured_distance`` float32 (distance from the centre to the
+    nearest measured corner of the owning triangle; with none, to the nearest measured
+    vertex across its edges; NaN if none of those either, or outside).
+    """
+    verts = _coordinates(vertices, "vertices")
+    tris = _triangles(triangles, len(verts))
+    zs = _array(z, "z")
+    if zs.shape != (len(verts),):
+        raise InputError(f"z must have shape ({len(verts)},), one per vertex, got {zs.shape}")
+    if not (np.issubdtype(zs.dtype, np.floating) or np.issubdtype(zs.dtype, np.integer)):
+        raise InputError(f"z must be numeric, got dtype {zs.dtype}")
+    flags = _array(measured, "measured")
+    if flags.shape != (len(verts),):
+        raise InputError(
+            f"measured must have shape ({len(verts)},), one per vertex, got {flags.shape}"
+        )
+    flags = np.ascontiguousarray(flags, dtype=np.bool_)
+    x0, y_top, cell = (
+        _finite(v, name) for v, name in ((x0, "x0"), (y_top, "y_top"), (cell, "cell"))
+    )
+    if cell <= 0.0:
+        raise InputError(f"cell must be > 0, got {cell!r}")
+    nx, ny = _count(nx, "nx"), _count(ny, "ny")
+    return _call(
+        _core.grid_tin,
+        verts,
+        tris,
+        np.ascontiguousarray(zs, dtype=np.float64),
+        flags,
+        x0,
+        y_top,
+        cell,
+        nx,
+        ny,
+        _count(threads, "threads"),
+    )
+
+
+def _finite(value: Any, name: str) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise InputError(f"{name} must be finite, got {value!r}")
+    return out
+
+
+def _count(value: Any, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise InputError(f"{name} must be an integer >= 0, got {value!r}")
+    return int(value)

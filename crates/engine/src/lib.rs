@@ -6,6 +6,7 @@ pub mod cluster;
 pub mod conform;
 pub mod error;
 pub mod etcm;
+pub mod grid;
 pub mod hash;
 pub mod input;
 pub mod insert;

@@ -7,6 +7,7 @@ use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use tin_engine::grid::GridSpec;
 use tin_engine::interp::Outside;
 use tin_engine::{Conformed, Method, Options};
 
@@ -344,6 +345,89 @@ fn interpolate<'py>(
     Ok((values.into_pyarray(py), found.into_pyarray(py)))
 }
 
+fn check_vertex_refs(tris: &[[u32; 3]], n_vertices: usize) -> PyResult<()> {
+    match tris.iter().enumerate().find_map(|(t, tri)| {
+        tri.iter()
+            .find(|&&v| v as usize >= n_vertices)
+            .map(|&v| (t, v))
+    }) {
+        Some((t, v)) => Err(PyValueError::new_err(format!(
+            "triangles[{t}] refers to vertex {v}, out of range"
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// grid_tin(vertices, triangles, z, measured, x0, y_top, cell, nx, ny, threads) -> dict of
+/// (ny, nx) arrays: values float32, triangle int32 (-1 outside), measured_distance float32
+#[pyfunction]
+#[pyo3(signature = (vertices, triangles, z, measured, x0, y_top, cell, nx, ny, threads=0))]
+#[allow(clippy::too_many_arguments)]
+fn grid_tin<'py>(
+    py: Python<'py>,
+    vertices: PyReadonlyArray2<'py, f64>,
+    triangles: PyReadonlyArray2<'py, i64>,
+    z: PyReadonlyArray1<'py, f64>,
+    measured: PyReadonlyArray1<'py, bool>,
+    x0: f64,
+    y_top: f64,
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    threads: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let verts = borrow_rows::<2, f64>(&vertices)?;
+    let tris = to_u32_rows::<3>(&triangles, "triangles")?;
+    let zs = z
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("z must be C-contiguous"))?;
+    let flags = measured
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("measured must be C-contiguous"))?;
+    if zs.len() != verts.len() || flags.len() != verts.len() {
+        return Err(PyValueError::new_err(format!(
+            "z and measured need {} values, one per vertex, got {} and {}",
+            verts.len(),
+            zs.len(),
+            flags.len()
+        )));
+    }
+    if tris.len() >= i32::MAX as usize {
+        return Err(PyValueError::new_err(
+            "too many triangles for an int32 index",
+        ));
+    }
+    check_vertex_refs(&tris, verts.len())?;
+    if !(cell.is_finite() && cell > 0.0 && x0.is_finite() && y_top.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "the grid needs a finite origin and a cell size > 0, got x0={x0}, y_top={y_top}, cell={cell}"
+        )));
+    }
+    let cells = nx
+        .checked_mul(ny)
+        .filter(|&n| n < isize::MAX as usize / 4)
+        .ok_or_else(|| PyValueError::new_err(format!("a {nx} x {ny} grid is too large")))?;
+    let spec = GridSpec {
+        x0,
+        y_top,
+        cell,
+        nx,
+        ny,
+    };
+    let raster =
+        py.detach(|| tin_engine::grid::grid_tin::<f32>(verts, &tris, zs, flags, spec, threads));
+    debug_assert_eq!(raster.values.len(), cells);
+    let shape = (ny, nx);
+    let d = PyDict::new(py);
+    let values = Array2::from_shape_vec(shape, raster.values).expect("shape matches");
+    let owner = Array2::from_shape_vec(shape, raster.triangle).expect("shape matches");
+    let distance = Array2::from_shape_vec(shape, raster.measured_distance).expect("shape matches");
+    d.set_item("values", values.into_pyarray(py))?;
+    d.set_item("triangle", owner.into_pyarray(py))?;
+    d.set_item("measured_distance", distance.into_pyarray(py))?;
+    Ok(d)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(conforming_delaunay, m)?)?;
@@ -352,6 +436,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(nearest_within, m)?)?;
     m.add_function(wrap_pyfunction!(triangle_regions, m)?)?;
     m.add_function(wrap_pyfunction!(interpolate, m)?)?;
+    m.add_function(wrap_pyfunction!(grid_tin, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
