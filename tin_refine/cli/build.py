@@ -9,6 +9,7 @@ from typing import Any
 
 from .. import api
 from ..pipeline import MERGE_RULES, STEINER_Z, BuildOptions, build_tin
+from . import grid as grid_cli
 from .common import CliError, Log, add_output_flags
 
 STAGES = ("read", "merge", "snap", "engine", "check", "z", "domain", "write")
@@ -135,6 +136,7 @@ def add_parser(sub: Any) -> None:
         metavar="OUT.html",
         help="write a self-contained HTML quality report (needs matplotlib)",
     )
+    grid_cli.add_dem_options(p)
     add_output_flags(p)
     p.set_defaults(run=run, done=done)
 
@@ -242,6 +244,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         check_report_output(args.report_html, inputs, args.overwrite)
     if len(set(map(str, args.output))) != len(args.output):
         raise CliError("the same output is given twice")
+    grid_cli.check_dem(args, inputs)
 
     log.progress("read", 0.0)
     survey = read_survey(args)
@@ -279,6 +282,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         ],
     }
     summary["outputs"] = [str(o) for o in args.output]
+    if args.dem is not None:
+        summary["dem"] = grid_cli.write_dem(surface, args, inputs)
+        summary["outputs"] += summary["dem"]["outputs"]
     summary["geodesic"] = geodesic_summary(survey)
     if args.report_html:
         from ..products.report import write_report_html

@@ -1,0 +1,265 @@
+"""The gridding kernel (``tin_refine.kernels.grid_tin``) and ``products.grid.grid_surface``,
+numpy only: exact vertex values, linearity inside triangles, nodata exactly outside the
+domain (a land hole and outside the hull), one owner per cell, the flag and uncertainty."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tin_refine import kernels
+from tin_refine.errors import InputError
+from tin_refine.products.grid import (
+    FLAG_INTERPOLATED,
+    FLAG_MEASURED,
+    FLAG_NODATA,
+    S44_ORDERS,
+    UncertaintyModel,
+    grid_surface,
+)
+from tin_refine.survey import VERTEX_SOURCES, SurfaceTin
+
+ORIGIN = np.array([370_000.0, 4_250_000.0])  # UTM 18N magnitudes
+
+
+def lattice(n: int, h: float, origin=ORIGIN, hole=None):
+    """n×n squares of side h split along alternating diagonals (CCW); ``hole`` =
+    (lo, hi) in lattice units drops the triangles whose centroid is inside that square."""
+    i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1))
+    vertices = origin + h * np.column_stack([i.ravel(), j.ravel()]).astype(np.float64)
+    tris = []
+    for jj in range(n):
+        for ii in range(n):
+            a, b = jj * (n + 1) + ii, jj * (n + 1) + ii + 1
+            c, d = b + n + 1, a + n + 1
+            tris += [[a, b, c], [a, c, d]] if (ii + jj) % 2 == 0 else [[a, b, d], [b, c, d]]
+    tris = np.array(tris, dtype=np.int64)
+    if hole is not None:
+        centroid = (vertices[tris].mean(axis=1) - origin) / h
+        lo, hi = hole
+        inside = (centroid > lo).all(axis=1) & (centroid < hi).all(axis=1)
+        tris = tris[~inside]
+    return vertices, tris
+
+
+def closed_owners(vertices, tris, q):
+    """Triangles whose closed area holds q (float64 orientation; the test points are on a
+    dyadic lattice, so these products are exact)."""
+    a, b, c = (vertices[tris[:, k]] for k in range(3))
+
+    def orient(p, r, s):
+        return (r[:, 0] - p[:, 0]) * (s[1] - p[:, 1]) - (r[:, 1] - p[:, 1]) * (s[0] - p[:, 0])
+
+    d = np.stack([orient(a, b, q), orient(b, c, q), orient(c, a, q)])
+    return np.flatnonzero((d >= 0).all(axis=0))
+
+
+def barycentric(corners, z, q):
+    e1, e2, eq = corners[1] - corners[0], corners[2] - corners[0], q - corners[0]
+    det = e1[0] * e2[1] - e1[1] * e2[0]
+    wb = (eq[0] * e2[1] - eq[1] * e2[0]) / det
+    wc = (e1[0] * eq[1] - e1[1] * eq[0]) / det
+    return z[0] + wb * (z[1] - z[0]) + wc * (z[2] - z[0])
+
+
+def centres(x0, y_top, cell, nx, ny):
+    x = x0 + (np.arange(nx) + 0.5) * cell
+    y = y_top - (np.arange(ny) + 0.5) * cell
+    return np.meshgrid(x, y)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_kernel_against_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    h = 4.0
+    vertices, tris = lattice(6, h, hole=(2, 4))
+    vertices = vertices + rng.integers(-3, 4, vertices.shape) / 8.0  # still CCW, dyadic
+    z = rng.uniform(-40, 0, len(vertices))
+    cell = 0.5
+    x0, y_top = ORIGIN[0] - 2.0, ORIGIN[1] + 6 * h + 2.0
+    nx = ny = int((6 * h + 4) / cell)
+    out = kernels.grid_tin(vertices, tris, z, np.ones(len(vertices), bool), x0, y_top, cell, nx, ny)
+    assert out["values"].dtype == np.float32 and out["values"].shape == (ny, nx)
+    assert out["triangle"].dtype == np.int32
+    gx, gy = centres(x0, y_top, cell, nx, ny)
+    for j in range(0, ny, 3):
+        for i in range(nx):
+            q = np.array([gx[j, i], gy[j, i]])
+            owners = closed_owners(vertices, tris, q)
+            t = out["triangle"][j, i]
+            # nodata exactly outside the closed union of the triangles (hull and hole)
+            assert (t == -1) == (owners.size == 0), q - ORIGIN
+            assert np.isnan(out["values"][j, i]) == (owners.size == 0)
+            if t < 0:
+                continue
+            assert t in owners
+            want = barycentric(vertices[tris[t]], z[tris[t]], q)
+            assert out["values"][j, i] == pytest.approx(want, rel=1e-6, abs=1e-5)
+
+
+def test_vertex_values_are_exact_and_hole_is_nodata():
+    vertices, tris = lattice(8, 2.0, hole=(3, 5))
+    z = np.sin(np.arange(len(vertices)) * 0.37) * 40.0
+    cell = 1.0  # centres fall on every vertex
+    x0, y_top = ORIGIN[0] - 0.5, ORIGIN[1] + 16.5
+    out = kernels.grid_tin(vertices, tris, z, np.ones(len(vertices), bool), x0, y_top, cell, 17, 17)
+    col = np.rint((vertices[:, 0] - x0) / cell - 0.5).astype(int)
+    row = np.rint((y_top - vertices[:, 1]) / cell - 0.5).astype(int)
+    used = np.isin(np.arange(len(vertices)), tris)
+    got = out["values"][row, col]
+    np.testing.assert_array_equal(got[used], z[used].astype(np.float32))
+    assert (out["measured_distance"][row[used], col[used]] == 0).all()
+    # strictly inside the hole (lattice units 3..5 = 6..10 m): nodata; on its rim: data
+    gx, gy = centres(x0, y_top, cell, 17, 17)
+    lx, ly = (gx - ORIGIN[0]) / 2.0, (gy - ORIGIN[1]) / 2.0
+    in_hole = (lx > 3) & (lx < 5) & (ly > 3) & (ly < 5)
+    np.testing.assert_array_equal(np.isnan(out["values"]), in_hole)
+    np.testing.assert_array_equal(out["triangle"] == -1, in_hole)
+
+
+def test_planes_are_reproduced_and_cells_outside_hull_are_nan():
+    vertices, tris = lattice(5, 10.0)
+    plane = lambda x, y: -3.0 + 0.02 * (x - ORIGIN[0]) - 0.05 * (y - ORIGIN[1])
+    z = plane(vertices[:, 0], vertices[:, 1])
+    cell = 1.3
+    x0, y_top, nx, ny = ORIGIN[0] - 7.0, ORIGIN[1] + 57.0, 50, 50
+    out = kernels.grid_tin(
+        vertices, tris, z, np.zeros(len(vertices), bool), x0, y_top, cell, nx, ny
+    )
+    gx, gy = centres(x0, y_top, cell, nx, ny)
+    inside = (gx >= ORIGIN[0]) & (gx <= ORIGIN[0] + 50) & (gy >= ORIGIN[1]) & (gy <= ORIGIN[1] + 50)
+    np.testing.assert_array_equal(~np.isnan(out["values"]), inside)
+    np.testing.assert_allclose(out["values"][inside], plane(gx, gy)[inside], atol=2e-5)
+    # no sounding anywhere: no distance
+    assert np.isnan(out["measured_distance"]).all()
+
+
+def test_shared_edges_and_vertices_have_exactly_one_owner():
+    # Centres on every vertex, edge midpoint and diagonal of a unit lattice.
+    vertices, tris = lattice(4, 1.0, origin=np.zeros(2))
+    z = vertices[:, 0] * 2 - vertices[:, 1]
+    out = kernels.grid_tin(vertices, tris, z, np.ones(len(vertices), bool), -0.25, 4.25, 0.5, 9, 9)
+    assert (out["triangle"] >= 0).all()  # boundary centres are inside too
+    gx, gy = centres(-0.25, 4.25, 0.5, 9, 9)
+    np.testing.assert_allclose(out["values"], 2 * gx - gy, atol=1e-6)
+    # Threads change nothing.
+    one = kernels.grid_tin(
+        vertices, tris, z, np.ones(len(vertices), bool), -0.25, 4.25, 0.5, 9, 9, threads=1
+    )
+    np.testing.assert_array_equal(one["triangle"], out["triangle"])
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"cell": 0.0}, "cell must be > 0"),
+        ({"cell": float("nan")}, "cell must be finite"),
+        ({"nx": -1}, "nx must be an integer"),
+        ({"z": np.zeros(2)}, "z must have shape"),
+        ({"measured": np.zeros(5, bool)}, "measured must have shape"),
+        ({"triangles": np.array([[0, 1, 7]])}, "out of range"),
+    ],
+)
+def test_kernel_input_errors(kwargs, match):
+    args = {
+        "vertices": np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]),
+        "triangles": np.array([[0, 1, 2]]),
+        "z": np.zeros(3),
+        "measured": np.ones(3, bool),
+        "x0": 0.0,
+        "y_top": 1.0,
+        "cell": 0.1,
+        "nx": 10,
+        "ny": 10,
+    }
+    args.update(kwargs)
+    with pytest.raises(InputError, match=match):
+        kernels.grid_tin(**args)
+
+
+def surface(hole=(2, 4), sounding_every=2) -> SurfaceTin:
+    vertices, tris = lattice(6, 10.0, hole=hole)
+    z = -5.0 - 0.1 * (vertices[:, 0] - ORIGIN[0]) - 0.05 * (vertices[:, 1] - ORIGIN[1])
+    source = np.full(len(vertices), VERTEX_SOURCES.index("steiner"), dtype=np.uint8)
+    source[::sounding_every] = VERTEX_SOURCES.index("sounding")
+    return SurfaceTin(
+        vertices=vertices,
+        z=z,
+        source=source,
+        triangles=tris,
+        constraint_edges=np.empty((0, 2), np.int64),
+        constraint_kind=np.empty(0, np.uint8),
+        crs="EPSG:32618",
+        vertical_datum="MLLW",
+    )
+
+
+def test_grid_surface_geometry_flag_and_uncertainty():
+    tin = surface()
+    grid = grid_surface(tin, 2.0)
+    assert grid.geotransform == (ORIGIN[0], 2.0, 0.0, ORIGIN[1] + 60.0, 0.0, -2.0)
+    assert grid.shape == (30, 30)
+    assert grid.elevation.dtype == np.float32 and grid.uncertainty.dtype == np.float32
+    assert grid.flag.dtype == np.uint8
+    valid = ~np.isnan(grid.elevation)
+    np.testing.assert_array_equal(grid.flag == FLAG_NODATA, ~valid)
+    np.testing.assert_array_equal(np.isnan(grid.uncertainty), ~valid)
+    assert set(np.unique(grid.flag[valid])) == {FLAG_MEASURED, FLAG_INTERPOLATED}
+    # The hole (20..40 m) is nodata.
+    x, y = grid.cell_centres()
+    hole = np.outer(
+        (y > ORIGIN[1] + 20) & (y < ORIGIN[1] + 40), (x > ORIGIN[0] + 20) & (x < ORIGIN[0] + 40)
+    )
+    assert not valid[hole].any()
+    # Cells holding a sounding are measured-adjacent; the uncertainty never falls below TVU.
+    a, b = S44_ORDERS["1a"]
+    depth = np.maximum(-grid.elevation[valid], 0)
+    tvu = np.sqrt(a * a + (b * depth) ** 2)
+    assert (grid.uncertainty[valid] >= tvu - 1e-5).all()
+    soundings = tin.vertices[tin.source == 0]
+    col = np.floor((soundings[:, 0] - grid.x0) / grid.cell).astype(int)
+    row = np.floor((grid.y_top - soundings[:, 1]) / grid.cell).astype(int)
+    keep = (col < grid.nx) & (row < grid.ny) & valid[np.minimum(row, 29), np.minimum(col, 29)]
+    assert (grid.flag[row[keep], col[keep]] == FLAG_MEASURED).all()
+    # std is the 95 % figure over 1.96; depth is -elevation
+    np.testing.assert_allclose(grid.std[valid], grid.uncertainty[valid] / 1.959964, rtol=1e-6)
+    np.testing.assert_array_equal(grid.depth[valid], -grid.elevation[valid])
+
+
+def test_uncertainty_is_tvu_at_a_sounding_and_grows_away_from_it():
+    tin = surface(hole=None, sounding_every=1_000_000)  # vertex 0 only is a sounding
+    grid = grid_surface(tin, 1.0, model=UncertaintyModel(order="special"))
+    a, b = S44_ORDERS["special"]
+    # The cell whose centre is nearest vertex 0 (the grid's south-west corner).
+    u = grid.uncertainty[-1, 0]
+    d = -grid.elevation[-1, 0]
+    tvu = math.sqrt(a * a + (b * d) ** 2)
+    assert u >= tvu and u == pytest.approx(tvu, abs=0.1)
+    assert grid.flag[-1, 0] == FLAG_MEASURED
+    far = grid.uncertainty[0, -1]
+    assert far > u + 0.3
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"cell": 0}, "finite and > 0"),
+        ({"cell": "x"}, "must be a number"),
+        ({"cell": None}, "cell size is needed"),
+        ({"cell": 1e-6}, "too large"),
+        ({"cell": 1.0, "bounds": (1, 1, 0, 0)}, "bounds must be"),
+    ],
+)
+def test_grid_surface_refuses_bad_geometry(kwargs, match):
+    with pytest.raises(InputError, match=match):
+        grid_surface(surface(), **kwargs)
+
+
+def test_bounds_give_the_exact_origin():
+    grid = grid_surface(
+        surface(), 3.0, bounds=(ORIGIN[0] + 1, ORIGIN[1] + 2, ORIGIN[0] + 31, ORIGIN[1] + 20)
+    )
+    assert grid.geotransform[0] == ORIGIN[0] + 1 and grid.geotransform[3] == ORIGIN[1] + 20
+    assert grid.shape == (6, 10)

@@ -1,0 +1,216 @@
+"""``tin-refine grid``: a TIN GeoPackage in, a gridded surface (GeoTIFF/COG, BAG, S-102,
+GMT netCDF) out. Also the ``--dem`` step of ``tin-refine build``."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+from .common import CliError, Log, add_output_flags
+
+FORMAT_CHOICES = ("tif", "cog", "bag", "s102", "nc")
+S44_CHOICES = ("exclusive", "special", "1a", "1b", "2")
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "grid",
+        help="grid a TIN into a raster with uncertainty (GeoTIFF/COG, BAG, S-102, netCDF)",
+        description="Linear interpolation of the TIN at every cell centre; cells outside "
+        "the water triangles are nodata. Writes elevation (positive up; S-102: depth "
+        "positive down), a 95%% uncertainty and a measured/interpolated flag. The format "
+        "follows the extension (.tif, .bag, .h5 = S-102 edition 3.0, .nc = GMT netCDF plus "
+        "<stem>_std.nc) or --format.",
+    )
+    p.add_argument("tin", type=Path, help="TIN GeoPackage written by tin-refine build")
+    p.add_argument("-o", "--output", type=Path, required=True, help="output raster")
+    add_grid_options(p, cell_flag="--cell")
+    p.add_argument("--format", choices=FORMAT_CHOICES, help="output format (default: by extension)")
+    p.add_argument(
+        "--template",
+        type=Path,
+        help="take origin, cell size and shape from this north-up raster (e.g. a GeoTIFF)",
+    )
+    p.add_argument(
+        "--bounds",
+        nargs=4,
+        metavar=("XMIN", "YMIN", "XMAX", "YMAX"),
+        help="grid extent (default: the TIN's, snapped outward to multiples of the cell)",
+    )
+    add_output_flags(p)
+    p.set_defaults(run=run, done=done)
+
+
+def add_grid_options(p: argparse.ArgumentParser, cell_flag: str) -> None:
+    """Options shared by ``grid`` and ``build --dem``."""
+    p.add_argument(cell_flag, dest="cell", metavar="SIZE", help="cell size in CRS units (metres)")
+    p.add_argument(
+        "--s44-order",
+        choices=S44_CHOICES,
+        default="1a",
+        help="IHO S-44 order whose TVU is the uncertainty at a sounding (default: 1a)",
+    )
+
+
+def done(args: argparse.Namespace, summary: dict[str, Any]) -> str:
+    g = summary["grid"]
+    return (
+        f"{g['nx']} x {g['ny']} cells of {g['cell']:g} ({g['valid_cells']} with data, "
+        f"{g['measured_adjacent_cells']} measured-adjacent) in {g['seconds']:.2f} s -> "
+        + ", ".join(summary["outputs"])
+    )
+
+
+def parse_cell(text: Any) -> float:
+    try:
+        cell = float(text)
+    except (TypeError, ValueError):
+        raise CliError(f"--cell must be a number, got {text!r}") from None
+    if not (math.isfinite(cell) and cell > 0):
+        raise CliError(f"--cell must be a positive number, got {text!r}")
+    return cell
+
+
+def _bounds(values: list[str] | None) -> tuple[float, ...] | None:
+    if values is None:
+        return None
+    try:
+        return tuple(float(v) for v in values)
+    except ValueError:
+        raise CliError(f"--bounds needs four numbers, got {' '.join(values)}") from None
+
+
+def check_outputs(output: Path, fmt: str | None, inputs: list[Path], overwrite: bool) -> str:
+    from ..products.rasters import check_grid_outputs
+
+    return check_grid_outputs(output, fmt, inputs, overwrite)
+
+
+def grid_and_write(
+    surface,
+    output: Path,
+    *,
+    cell: float | None,
+    fmt: str | None = None,
+    template: Path | None = None,
+    bounds: tuple[float, ...] | None = None,
+    order: str = "1a",
+    overwrite: bool = False,
+    inputs: list[Path] = (),
+) -> dict[str, Any]:
+    """Grid ``surface`` and write it; the summary figures of the grid."""
+    import numpy as np
+
+    from ..products.grid import FLAG_MEASURED, UncertaintyModel, grid_surface
+    from ..products.rasters import write_grid
+
+    started = time.perf_counter()
+    grid = grid_surface(
+        surface, cell, bounds=bounds, template=template, model=UncertaintyModel(order=order)
+    )
+    gridded = time.perf_counter()
+    written = write_grid(grid, output, format=fmt, overwrite=overwrite, inputs=inputs)
+    valid = grid.valid
+    elevation, uncertainty = grid.elevation[valid], grid.uncertainty[valid]
+
+    def span(a: np.ndarray) -> list[float] | None:
+        return [float(a.min()), float(a.max())] if a.size else None
+
+    return {
+        "nx": grid.nx,
+        "ny": grid.ny,
+        "cell": grid.cell,
+        "geotransform": list(grid.geotransform),
+        "crs": grid.crs,
+        "vertical_datum": grid.vertical_datum,
+        "cells": grid.nx * grid.ny,
+        "valid_cells": int(valid.sum()),
+        "measured_adjacent_cells": int((grid.flag == FLAG_MEASURED).sum()),
+        "elevation_range": span(elevation),
+        "uncertainty_range": span(uncertainty),
+        "uncertainty_model": grid.model.describe(),
+        "outputs": [str(p) for p in written],
+        "seconds": gridded - started,
+        "write_seconds": time.perf_counter() - gridded,
+    }
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    from ..io.read_tin import read_tin
+
+    log = Log(args.quiet, ("read", "grid"))
+    if args.template is None:
+        cell = parse_cell(args.cell)
+    elif args.cell is not None or args.bounds is not None:
+        raise CliError("--template gives the grid: leave out --cell and --bounds")
+    else:
+        cell = None
+    bounds = _bounds(args.bounds)
+    if not args.tin.exists():
+        raise CliError(f"{args.tin}: no such file")
+    inputs = [args.tin] + ([args.template] if args.template else [])
+    check_outputs(args.output, args.format, inputs, args.overwrite)
+    started = time.perf_counter()
+    log.progress("read", 0.0)
+    surface = read_tin(args.tin)
+    log.progress("read", 1.0)
+    log.progress("grid", 0.0)
+    figures = grid_and_write(
+        surface,
+        args.output,
+        cell=cell,
+        fmt=args.format,
+        template=args.template,
+        bounds=bounds,
+        order=args.s44_order,
+        overwrite=args.overwrite,
+        inputs=inputs,
+    )
+    log.progress("grid", 1.0)
+    return {
+        "input": str(args.tin),
+        "grid": figures,
+        "outputs": figures["outputs"],
+        "timings": {"total_with_io": time.perf_counter() - started},
+    }
+
+
+# ----------------------------------------------------------------- build --dem / --cell
+
+
+def add_dem_options(p: argparse.ArgumentParser) -> None:
+    """``--dem OUT`` and ``--cell SIZE`` of ``tin-refine build``."""
+    g = p.add_argument_group("gridded surface")
+    g.add_argument(
+        "--dem",
+        type=Path,
+        metavar="OUT",
+        help="also grid the TIN into OUT (.tif, .bag, .h5 = S-102, .nc; see tin-refine grid)",
+    )
+    g.add_argument("--cell", metavar="SIZE", help="cell size of --dem in metres (required)")
+
+
+def check_dem(args: argparse.Namespace, inputs: list[Path]) -> None:
+    """Refuse a bad ``--dem``/``--cell`` before the build starts."""
+    if args.dem is None:
+        if args.cell is not None:
+            raise CliError("--cell needs --dem")
+        return
+    if args.cell is None:
+        raise CliError("--dem needs --cell")
+    parse_cell(args.cell)
+    check_outputs(args.dem, None, inputs, args.overwrite)
+    if args.dem in getattr(args, "output", []):
+        raise CliError(f"{args.dem}: given both as --dem and as -o")
+
+
+def write_dem(surface, args: argparse.Namespace, inputs: list[Path]) -> dict[str, Any] | None:
+    """Grid the built TIN into ``--dem`` (nothing without it); the summary figures."""
+    if args.dem is None:
+        return None
+    return grid_and_write(
+        surface, args.dem, cell=parse_cell(args.cell), overwrite=args.overwrite, inputs=inputs
+    )
