@@ -1,0 +1,116 @@
+"""Gridding speed: the Delaunay TIN of ~1e6 uniform random points (UTM-sized coordinates)
+rasterised onto grids of 1e6 to 1e8 cells by the engine's ``grid_tin`` kernel, and the
+whole ``grid_surface`` (kernel + uncertainty + flag) at the largest size.
+
+    python benchmarks/grid_benchmark.py [--points 1000000] [--cells 1e6 1e7 1e8]
+        [--threads 0] [--out benchmarks/results/grid_benchmark.md]
+
+Prints a Markdown table (cells, seconds, cells/s) and writes it to ``--out``. Timings are
+wall clock on whatever else the machine is doing; the CPU seconds of the process are
+printed beside them, since a shared machine inflates wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from tin_refine import _core, kernels
+from tin_refine.products.grid import grid_surface
+from tin_refine.survey import SurfaceTin
+
+SIDE = 10_000.0  # metres
+
+
+def make_tin(n: int) -> SurfaceTin:
+    rng = np.random.default_rng(7)
+    pts = rng.uniform(0.0, SIDE, (n, 2)) + [500_000.0, 5_000_000.0]
+    out = _core.conforming_delaunay(pts, np.empty((0, 2), np.int64))
+    v = out["vertices"]
+    z = -20.0 - 10.0 * np.sin(v[:, 0] / 700.0) * np.cos(v[:, 1] / 900.0)
+    return SurfaceTin(
+        vertices=v,
+        z=z,
+        source=np.zeros(len(v), np.uint8),
+        triangles=out["triangles"],
+        constraint_edges=np.empty((0, 2), np.int64),
+        constraint_kind=np.empty(0, np.uint8),
+        crs="EPSG:32618",
+    )
+
+
+def timed(f):
+    wall, cpu = time.perf_counter(), time.process_time()
+    result = f()
+    return result, time.perf_counter() - wall, time.process_time() - cpu
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--points", type=int, default=1_000_000)
+    ap.add_argument("--cells", type=float, nargs="+", default=[1e6, 1e7, 1e8])
+    ap.add_argument("--threads", type=int, default=0)
+    ap.add_argument(
+        "--out", type=Path, default=Path(__file__).parent / "results" / "grid_benchmark.md"
+    )
+    args = ap.parse_args()
+
+    tin, dt_wall, _ = timed(lambda: make_tin(args.points))
+    measured = tin.source == 0
+    lines = [
+        (
+            f"# Gridding benchmark ({platform.machine()}, {os.cpu_count()} cores, "
+            f"load average {os.getloadavg()[0]:.1f} at start)"
+        ),
+        "",
+        (
+            f"TIN: {tin.n_vertices} vertices, {tin.n_triangles} triangles (Delaunay "
+            f"{dt_wall:.2f} s), square of {SIDE:.0f} m; threads = {args.threads or 'auto'}."
+        ),
+        "",
+        "| what | cells | cells with data | wall s | CPU s | cells/s (wall) |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    print("\n".join(lines))
+
+    def row(what: str, cells: int, inside: int, wall: float, cpu: float) -> None:
+        line = f"| {what} | {cells:,} | {inside:,} | {wall:.2f} | {cpu:.2f} | {cells / wall:,.0f} |"
+        lines.append(line)
+        print(line, flush=True)
+
+    for target in args.cells:
+        side = round(np.sqrt(target))
+        cell = SIDE / side
+
+        def kernel(cell: float = cell, side: int = side) -> dict:
+            return kernels.grid_tin(
+                tin.vertices, tin.triangles, tin.z, measured, 500_000.0, 5_000_000.0 + SIDE,
+                cell, side, side, threads=args.threads,
+            )  # fmt: skip
+
+        out, wall, cpu = timed(kernel)
+        row("kernel grid_tin", side * side, int((out["triangle"] >= 0).sum()), wall, cpu)
+        del out
+    side = round(np.sqrt(max(args.cells)))
+    grid, wall, cpu = timed(lambda: grid_surface(tin, SIDE / side, threads=args.threads))
+    row(
+        "grid_surface (kernel + uncertainty + flag)",
+        grid.nx * grid.ny,
+        int(grid.valid.sum()),
+        wall,
+        cpu,
+    )
+    lines.append("")
+    lines.append(f"Load average at the end: {os.getloadavg()[0]:.1f}.")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text("\n".join(lines) + "\n")
+    print(f"written to {args.out}")
+
+
+if __name__ == "__main__":
+    main()
