@@ -250,7 +250,7 @@ def test_report_leaves_pyplot_alone(tin, tmp_path):
 
 def test_importing_the_module_does_not_import_matplotlib():
     code = "import sys, tin_refine.products.report; print('matplotlib' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-P", "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
 
