@@ -21,7 +21,7 @@ def add_parser(sub: Any) -> None:
         help="grid a TIN into a raster with uncertainty (GeoTIFF/COG, BAG, S-102, netCDF)",
         description="Linear interpolation of the TIN at every cell centre; cells outside "
         "the water triangles are nodata. Writes elevation (positive up; S-102: depth "
-        "positive down), a 95%% uncertainty and a measured/interpolated flag. The format "
+        "positive down), a 95 % uncertainty and a measured/interpolated flag. The format "
         "follows the extension (.tif, .bag, .h5 = S-102 edition 3.0, .nc = GMT netCDF plus "
         "<stem>_std.nc) or --format.",
     )
