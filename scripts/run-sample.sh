@@ -16,5 +16,8 @@ mkdir -p sample_output
     --coastline "$S:coastline" --coastline "$S:land" \
     -o sample_output/cove_point_tin.gpkg -o sample_output/cove_point_tin.xml \
     -o sample_output/cove_point_tin.2dm \
+    --dem sample_output/cove_point_dem.tif --cell 10 \
+    --report-html sample_output/cove_point_report.html \
     --report sample_output/cove_point_tin.json --check --overwrite
-echo "outputs in sample_output/: TIN GeoPackage (open in QGIS), LandXML, 2DM mesh, JSON summary"
+echo "outputs in sample_output/: TIN GeoPackage (open in QGIS), LandXML, 2DM mesh,"
+echo "10 m DEM with uncertainty (GeoTIFF), HTML quality report, JSON summary"
