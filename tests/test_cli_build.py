@@ -257,6 +257,26 @@ def test_bad_inputs_give_one_line_and_no_output(tmp_path, capsys):
     _write_points(collinear, line, np.ones(20))
     _one_line_error(capsys, ["build", str(collinear), "-o", str(out)], "collinear.gpkg")
 
+    empty = tmp_path / "empty.gpkg"
+    _write_points(empty, np.empty((0, 2)), np.empty(0))
+    _one_line_error(capsys, ["build", str(empty), "-o", str(out)], "empty.gpkg", "empty")
+
+    import struct
+
+    short = tmp_path / "short.gpkg"
+    one_vertex = struct.pack("<BII2d", 1, 2, 1, 370_050.0, 4_250_050.0)
+    two_vertices = shapely.to_wkb(shapely.linestrings([[370_010.0, 4_250_010.0], [370_090.0, 4_250_090.0]]))
+    pyogrio.raw.write(
+        str(short), np.array([two_vertices, one_vertex], dtype=object), field_data=[], fields=[],
+        layer="lines", driver="GPKG", geometry_type="LineString", crs="EPSG:32618",
+    )  # fmt: skip
+    soundings = tmp_path / "s.gpkg"
+    _write_points(soundings, xy, rng.uniform(1, 5, 50))
+    _one_line_error(
+        capsys, ["build", str(soundings), "--breaklines", str(short), "-o", str(out)],
+        "short.gpkg:lines", "feature 2", "fewer than two",
+    )  # fmt: skip
+
     assert not out.exists()
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".out")] == []
 
