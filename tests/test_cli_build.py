@@ -265,7 +265,9 @@ def test_bad_inputs_give_one_line_and_no_output(tmp_path, capsys):
 
     short = tmp_path / "short.gpkg"
     one_vertex = struct.pack("<BII2d", 1, 2, 1, 370_050.0, 4_250_050.0)
-    two_vertices = shapely.to_wkb(shapely.linestrings([[370_010.0, 4_250_010.0], [370_090.0, 4_250_090.0]]))
+    two_vertices = shapely.to_wkb(
+        shapely.linestrings([[370_010.0, 4_250_010.0], [370_090.0, 4_250_090.0]])
+    )
     pyogrio.raw.write(
         str(short), np.array([two_vertices, one_vertex], dtype=object), field_data=[], fields=[],
         layer="lines", driver="GPKG", geometry_type="LineString", crs="EPSG:32618",
