@@ -267,3 +267,213 @@ def test_gpkg_without_constraint_edges(tmp_path: Path) -> None:
     info = pyogrio.read_info(tmp_path / "t.gpkg", layer="constraint_edges")
     assert info["features"] == 0 and info["geometry_type"] == "LineString Z"
     assert info["crs"] == "EPSG:32618"
+
+
+# ------------------------------------------------------------- GeoPackage: bulk vs GDAL path
+
+
+def sqlite_rows(path: Path, sql: str, params: tuple = ()) -> list[tuple]:
+    """Rows of ``sql`` on the file, read with Python's own SQLite (no GDAL)."""
+    import sqlite3
+    from contextlib import closing
+
+    with closing(sqlite3.connect(path)) as conn:
+        return conn.execute(sql, params).fetchall()
+
+
+@pytest.fixture(params=[True, False], ids=["index", "no-index"])
+def both_paths(request: pytest.FixtureRequest, tin: SurfaceTin, tmp_path: Path):
+    """The same TIN written by the bulk (default) and the GDAL path."""
+    bulk, slow = tmp_path / "bulk.gpkg", tmp_path / "gdal.gpkg"
+    gpkg.write_gpkg(tin, bulk, spatial_index=request.param)
+    gpkg.write_gpkg(tin, slow, spatial_index=request.param, engine="gdal")
+    return bulk, slow, request.param
+
+
+def test_gpkg_bulk_and_gdal_paths_read_alike(both_paths) -> None:
+    bulk, slow, _ = both_paths
+    assert pyogrio.list_layers(bulk).tolist() == pyogrio.list_layers(slow).tolist()
+    for layer in [*gpkg.LAYERS, gpkg.METADATA_TABLE]:
+        a, b = (pyogrio.read_info(p, layer=layer) for p in (bulk, slow))
+        for key in ("features", "crs", "geometry_type", "fields", "dtypes", "layer_metadata"):
+            assert np.array_equal(a[key], b[key]), (layer, key)
+        assert str(a["total_bounds"]) == str(b["total_bounds"]), layer  # None or equal
+        meta_a, fids_a, wkb_a, values_a = raw.read(bulk, layer=layer, return_fids=True)
+        _, fids_b, wkb_b, values_b = raw.read(slow, layer=layer, return_fids=True)
+        assert np.array_equal(fids_a, fids_b)
+        if wkb_a is not None:  # every geometry's WKB, as GDAL reads it back, byte for byte
+            assert list(wkb_a) == list(wkb_b), layer
+        for name, x, y in zip(meta_a["fields"], values_a, values_b):
+            if x.dtype.kind == "f":
+                assert np.array_equal(bits(x), bits(y)), (layer, name)
+            else:
+                assert list(x) == list(y), (layer, name)
+
+
+def test_gpkg_bulk_path_writes_gdal_bytes(both_paths) -> None:
+    """Below GDAL: the same blobs, extents, counts, schema and triggers in SQLite."""
+    bulk, slow, _ = both_paths
+    for layer in gpkg.LAYERS:
+        sql = f"SELECT fid, geom FROM {layer} ORDER BY fid"
+        assert sqlite_rows(bulk, sql) == sqlite_rows(slow, sql), layer
+    sql = "SELECT table_name, data_type, identifier, min_x, min_y, max_x, max_y, srs_id "
+    assert sqlite_rows(bulk, sql + "FROM gpkg_contents") == sqlite_rows(
+        slow, sql + "FROM gpkg_contents"
+    )
+    for sql in (
+        "SELECT * FROM gpkg_ogr_contents ORDER BY table_name",
+        "SELECT * FROM gpkg_geometry_columns ORDER BY table_name",
+        "SELECT * FROM gpkg_extensions ORDER BY table_name, extension_name",
+        "SELECT srs_id, organization, organization_coordsys_id FROM gpkg_spatial_ref_sys",
+        "SELECT type, name, tbl_name, sql FROM sqlite_master ORDER BY name",
+        "SELECT * FROM sqlite_sequence ORDER BY name",
+        "PRAGMA application_id",
+        "PRAGMA user_version",
+        "PRAGMA journal_mode",
+    ):
+        assert sqlite_rows(bulk, sql) == sqlite_rows(slow, sql), sql
+    changed = sqlite_rows(bulk, "SELECT last_change FROM gpkg_contents")
+    assert all(len(c) == 24 and c.endswith("Z") for (c,) in changed)  # 2026-01-02T03:04:05.678Z
+
+
+def test_gpkg_bulk_spatial_index(both_paths) -> None:
+    bulk, slow, indexed = both_paths
+    for layer in gpkg.LAYERS:
+        rtree = f"rtree_{layer}_geom"
+        tables = sqlite_rows(bulk, f"SELECT name FROM sqlite_master WHERE name = '{rtree}'")
+        assert bool(tables) == indexed
+        if not indexed:
+            continue
+        assert sqlite_rows(bulk, f"SELECT rtreecheck('{rtree}')") == [("ok",)]
+        # The same boxes (SQLite's outward rounding to float32) for the same features.
+        sql = f"SELECT * FROM {rtree} ORDER BY id"
+        assert sqlite_rows(bulk, sql) == sqlite_rows(slow, sql), layer
+
+
+def test_gpkg_bbox_query_through_the_index(tmp_path: Path) -> None:
+    tin = random_tin(3000, seed=3)
+    out = tmp_path / "t.gpkg"
+    gpkg.write_gpkg(tin, out)
+    box = (631200.0, 4245300.0, 631450.0, 4245520.0)
+    lo, hi = np.array(box[:2]), np.array(box[2:])
+
+    _, fids, _, _ = raw.read(out, layer="vertices", bbox=box, return_fids=True)
+    inside = np.flatnonzero(((tin.vertices >= lo) & (tin.vertices <= hi)).all(axis=1))
+    assert 50 < len(inside) < tin.n_vertices / 2
+    assert np.array_equal(np.sort(fids), inside + 1)
+
+    _, fids, _, _ = raw.read(out, layer="triangles", bbox=box, return_fids=True)
+    xy = tin.vertices[tin.triangles]  # (T, 3, 2)
+    touching = (xy.max(axis=1) >= lo).all(axis=1) & (xy.min(axis=1) <= hi).all(axis=1)
+    candidates = np.flatnonzero(touching)
+    # GDAL keeps the envelope hits whose geometry meets the box.
+    polygons = shapely.polygons(xy[candidates])
+    hits = candidates[shapely.intersects(polygons, shapely.box(*box))]
+    assert np.array_equal(np.sort(fids), hits + 1)
+    # And the R-tree itself answers the window with every envelope hit (float32 boxes are
+    # rounded outwards: a few more, never fewer).
+    q = (
+        "SELECT id FROM rtree_triangles_geom WHERE maxx >= ? AND minx <= ? "
+        "AND maxy >= ? AND miny <= ?"
+    )
+    ids = {i for (i,) in sqlite_rows(out, q, (box[0], box[2], box[1], box[3]))}
+    assert set(candidates + 1) <= ids and len(ids) <= len(candidates) + 50
+
+
+def test_gpkg_bulk_and_gdal_paths_agree_on_an_empty_layer(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    t = replace(
+        grid_tin(),
+        constraint_edges=np.empty((0, 2), dtype=np.int64),
+        constraint_kind=np.empty(0, dtype=np.uint8),
+    )
+    gpkg.write_gpkg(t, tmp_path / "a.gpkg")
+    gpkg.write_gpkg(t, tmp_path / "b.gpkg", engine="gdal")
+    sql = (
+        "SELECT min_x, min_y, max_x, max_y FROM gpkg_contents WHERE table_name = 'constraint_edges'"
+    )
+    assert sqlite_rows(tmp_path / "a.gpkg", sql) == sqlite_rows(tmp_path / "b.gpkg", sql)
+    sql = "SELECT feature_count FROM gpkg_ogr_contents WHERE table_name = 'constraint_edges'"
+    assert sqlite_rows(tmp_path / "a.gpkg", sql) == [(0,)]
+
+
+def test_gpkg_engine_is_checked(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="engine"):
+        gpkg.write_gpkg(grid_tin(), tmp_path / "t.gpkg", engine="fast")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_gpkg_failing_bulk_fill_leaves_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def fail(path, tin):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(gpkg, "_fill_rows", fail)
+    with pytest.raises(OutputError, match="out.gpkg: writing the rows: disk full"):
+        gpkg.write_gpkg(grid_tin(), tmp_path / "out.gpkg")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_gpkg_fill_refuses_a_table_with_rows(tmp_path: Path) -> None:
+    from tin_refine import _core
+
+    out = tmp_path / "t.gpkg"
+    t = grid_tin()
+    gpkg.write_gpkg(t, out)
+    z = np.ascontiguousarray(t.z)
+    layers = [("vertices", "points", None, [("z", z, None)])]
+    with pytest.raises(RuntimeError, match="vertices: has 9 rows already"):
+        _core.gpkg_fill(str(out), t.vertices, z, layers)
+
+
+QGIS_CHECK = """
+import os, sys
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+from qgis.core import QgsApplication, QgsFeatureRequest, QgsRectangle, QgsVectorLayer
+app = QgsApplication([], False)
+app.initQgis()
+path, box = sys.argv[1], [float(v) for v in sys.argv[2:6]]
+for name in ("triangles", "vertices", "constraint_edges"):
+    layer = QgsVectorLayer(f"{path}|layername={name}", name, "ogr")
+    assert layer.isValid(), name
+    ids = layer.getFeatures(QgsFeatureRequest().setFilterRect(QgsRectangle(*box)))
+    print(name, layer.featureCount(), layer.crs().authid(), int(layer.hasSpatialIndex()),
+          sum(1 for _ in ids))
+"""
+
+
+def test_gpkg_bulk_output_opens_in_qgis(tmp_path: Path) -> None:
+    """QGIS (Debian's python3 with python3-qgis, where present) reads the bulk file."""
+    import os
+    import subprocess
+
+    python = os.environ.get("TIN_REFINE_QGIS_PYTHON", "/usr/bin/python3")
+    probe = [python, "-c", "import qgis.core"]
+    if (
+        not Path(python).exists()
+        or subprocess.run(probe, check=False, capture_output=True).returncode
+    ):
+        pytest.skip(f"no QGIS in {python}")
+    tin = random_tin(2000, seed=5)
+    box = (631200.0, 4245300.0, 631450.0, 4245520.0)
+    outputs = {}
+    for engine in gpkg.GPKG_ENGINES:
+        out = tmp_path / f"{engine}.gpkg"
+        gpkg.write_gpkg(tin, out, engine=engine)
+        args = [python, "-c", QGIS_CHECK, str(out), *map(str, box)]
+        run = subprocess.run(args, check=False, capture_output=True, text=True, timeout=300)
+        assert run.returncode == 0, run.stderr
+        outputs[engine] = run.stdout.split("\n")
+    assert outputs["bulk"] == outputs["gdal"]
+    lines = [line.split() for line in outputs["bulk"] if line]
+    counts = {name: int(n) for name, n, *_ in lines}
+    assert counts == {
+        "triangles": tin.n_triangles,
+        "vertices": tin.n_vertices,
+        "constraint_edges": len(tin.constraint_edges),
+    }
+    # QgsFeatureSource.SpatialIndexPresence: 2 = SpatialIndexPresent.
+    assert all(crs == "EPSG:32618" and index == "2" for _, _, crs, index, _ in lines)
+    assert all(int(hits) > 0 for *_, hits in lines[:2])

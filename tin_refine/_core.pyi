@@ -40,3 +40,11 @@ def grid_tin(
     ny: int,
     threads: int = 0,
 ) -> dict[str, np.ndarray]: ...
+def gpkg_fill(
+    path: str,
+    vertices: np.ndarray,
+    z: np.ndarray,
+    layers: list[
+        tuple[str, str, np.ndarray | None, list[tuple[str, np.ndarray, list[str] | None]]]
+    ],
+) -> list[tuple[int, float, float]]: ...

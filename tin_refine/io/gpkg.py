@@ -24,14 +24,16 @@ SQLite but not GDAL metadata. (Not GDAL *dataset* metadata: GDAL copies that int
 ``.gpkg.aux.xml`` beside the file whenever the GeoPackage is read read-only.) A
 Shapefile has no place for any of it beyond its field names.
 
-Speed. Every geometry is WKB built by numpy as one structured array (no Python loop per
-feature) and handed to ``pyogrio.raw.write``. What is left is GDAL's own cost per feature:
-on the 2-core development machine (shared, so timings vary) 1e6 soundings, i.e. 2e6
-triangles + 1e6 vertices, took 15-19 s as a GeoPackage (the triangles layer alone ~9 s,
-~220k triangles/s) and ~35 s as Shapefiles; numpy's part is ~2 s of that. Measured
-alternatives: plain ``sqlite3`` ``executemany`` is no faster (its per-row cost matches
-GDAL's, and its row-by-row R-tree insert is far slower than GDAL's bulk build), and
-``pyogrio.write_arrow`` (needs pyarrow) saved about a quarter on the triangles layer.
+Speed. A GeoPackage is written in two steps (``engine="bulk"``, the default): GDAL
+(pyogrio) makes the file with every table, CRS, metadata and spatial index but no rows,
+then the Rust crate ``crates/gpkg`` (``_core.gpkg_fill``, SQLite compiled in) inserts the
+rows in one transaction with geometry blobs byte for byte as GDAL writes them, packs the
+R-trees, and sets the layer extents and feature counts as GDAL would. GDAL reads the
+result exactly as its own. ``engine="gdal"`` writes through GDAL feature by feature
+instead: every geometry is WKB built by numpy as one structured array (no Python loop per
+feature) and handed to ``pyogrio.raw.write``, and what is left is GDAL's own cost per
+feature, several times the bulk path's (benchmarks/gpkg_write_benchmark.py and its
+results). The Shapefile writer has only the GDAL path.
 """
 
 from __future__ import annotations
@@ -41,13 +43,14 @@ import os
 import shutil
 import tempfile
 from collections.abc import Iterable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from pyogrio import raw
 
-from ..attributes import triangle_attributes, triangle_corners
+from ..attributes import TRIANGLE_FIELDS, triangle_attributes, triangle_corners
 from ..errors import OutputError
 from ..survey import LINE_KINDS, VERTEX_SOURCES, SurfaceTin
 from .atomic import atomic_path, check_output
@@ -247,6 +250,60 @@ def _write_layer(path: Path, layer: VectorLayer, tin: SurfaceTin, driver: str, *
     )
 
 
+#: Values of ``write_gpkg(engine=...)``.
+GPKG_ENGINES = ("bulk", "gdal")
+
+
+def _check_codes(codes: np.ndarray, names: tuple[str, ...], what: str) -> np.ndarray:
+    """``codes`` as uint8, refused (as :func:`_names` does) unless each names an entry."""
+    codes = np.asarray(codes)
+    if codes.size and (codes.min() < 0 or codes.max() >= len(names)):
+        _names(codes, names, what)  # raises, naming the first bad one
+    return np.ascontiguousarray(codes, dtype=np.uint8)
+
+
+def _empty_layers() -> list[VectorLayer]:
+    """The layers of :func:`vector_layers` with their field types but no rows."""
+    geometry = np.empty(0, dtype=object)
+    real, text = np.empty(0, dtype=np.float64), np.empty(0, dtype=object)
+    fields = dict.fromkeys(TRIANGLE_FIELDS, real)
+    return [
+        VectorLayer("triangles", "Polygon Z", geometry, fields),
+        VectorLayer("vertices", "Point Z", geometry, {"z": real, "depth": real, "source": text}),
+        VectorLayer("constraint_edges", "LineString Z", geometry, {"kind": text}),
+    ]
+
+
+def _fill_rows(path: Path, tin: SurfaceTin) -> None:
+    """Rows of all three layers into the empty tables GDAL made (``_core.gpkg_fill``).
+
+    Vertices and constraint edges first, while a second thread computes the triangle
+    figures with numpy (both release the GIL), then the triangles: two transactions.
+    """
+    from .. import _core
+
+    source = _check_codes(tin.source, VERTEX_SOURCES, "vertex")
+    kind = _check_codes(tin.constraint_kind, LINE_KINDS, "constraint edge")
+    vertices = np.ascontiguousarray(tin.vertices, dtype=np.float64)
+    z = np.ascontiguousarray(tin.z, dtype=np.float64)
+    triangles = np.ascontiguousarray(tin.triangles, dtype=np.int64).reshape(-1, 3)
+    edges = np.ascontiguousarray(tin.constraint_edges, dtype=np.int64).reshape(-1, 2)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        attributes = pool.submit(triangle_attributes, tin)
+        vertex_fields = [("z", z, None), ("depth", -z, None)]
+        vertex_fields.append(("source", source, list(VERTEX_SOURCES)))
+        layers = [
+            ("vertices", "points", None, vertex_fields),
+            ("constraint_edges", "segments", edges, [("kind", kind, list(LINE_KINDS))]),
+        ]
+        _core.gpkg_fill(str(path), vertices, z, layers)
+        fields = [
+            (name, np.ascontiguousarray(v, dtype=np.float64), None)
+            for name, v in attributes.result().items()
+        ]
+    _core.gpkg_fill(str(path), vertices, z, [("triangles", "triangles", triangles, fields)])
+
+
 def write_gpkg(
     tin: SurfaceTin,
     path: str | os.PathLike[str],
@@ -254,6 +311,7 @@ def write_gpkg(
     overwrite: bool = False,
     inputs: Iterable[str | os.PathLike[str]] = (),
     spatial_index: bool = True,
+    engine: str = "bulk",
 ) -> None:
     """Write ``tin`` as one GeoPackage with the layers ``triangles``, ``vertices`` and
     ``constraint_edges`` (see the module docstring), the CRS on every layer.
@@ -261,12 +319,19 @@ def write_gpkg(
     Atomic: written under a temporary name beside ``path`` and renamed into place; an
     existing ``path`` is replaced only with ``overwrite``; ``path`` may not be one of
     ``inputs``. ``spatial_index`` (default: True) builds each layer's R-tree, which QGIS
-    wants for millions of triangles; it cost 0-40 % more time in our runs (GDAL builds it
-    in bulk after the rows).
+    wants for millions of triangles. ``engine`` is ``"bulk"`` (GDAL makes the schema, Rust
+    and SQLite the rows: the default, several times faster) or ``"gdal"`` (every feature
+    through GDAL); both write the same features, fields, extents and metadata.
     """
+    if engine not in GPKG_ENGINES:
+        raise ValueError(f"engine must be one of {GPKG_ENGINES}, got {engine!r}")
     path = Path(path)
     check_output(path, [Path(p) for p in inputs], overwrite)
-    layers = vector_layers(tin)
+    bulk = engine == "bulk"
+    if bulk:  # refused before anything is written, as vector_layers refuses them
+        _check_codes(tin.source, VERTEX_SOURCES, "vertex")
+        _check_codes(tin.constraint_kind, LINE_KINDS, "constraint edge")
+    layers = _empty_layers() if bulk else vector_layers(tin)
     options = {"SPATIAL_INDEX": "YES" if spatial_index else "NO"}
     with atomic_path(path, overwrite=overwrite) as tmp:
         for i, layer in enumerate(layers):
@@ -282,6 +347,11 @@ def write_gpkg(
                 dataset_options={"VERSION": "1.3"} if i == 0 else None,
             )
         _write_metadata_table(tmp, tin)
+        if bulk:
+            try:
+                _fill_rows(tmp, tin)
+            except RuntimeError as exc:  # from SQLite: disk full, ...
+                raise OutputError(f"{path}: writing the rows: {exc}") from exc
 
 
 def shapefile_paths(path: str | os.PathLike[str]) -> dict[str, Path]:

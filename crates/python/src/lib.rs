@@ -428,6 +428,104 @@ fn grid_tin<'py>(
     Ok(d)
 }
 
+/// Owned pieces of one `gpkg_fill` layer, borrowed by `tin_gpkg::Layer` while it runs.
+enum GpkgRows {
+    Points,
+    Triangles(Vec<[u32; 3]>),
+    Segments(Vec<[u32; 2]>),
+}
+
+type GpkgColumnArg<'py> = (String, Bound<'py, PyAny>, Option<Vec<String>>);
+type GpkgLayerArg<'py> = (
+    String,
+    String,
+    Option<PyReadonlyArray2<'py, i64>>,
+    Vec<GpkgColumnArg<'py>>,
+);
+
+/// gpkg_fill(path, vertices, z, layers) -> [(rows, seconds for the rows, seconds for the
+/// R-tree)] per layer.
+/// Each layer is (table, "points" | "triangles" | "segments", (n, 3|2) int64 vertex
+/// indices or None for points, [(field, float64 values, None) | (field, uint8 codes,
+/// names)]); the tables must exist, empty, as GDAL made them (see crates/gpkg).
+#[pyfunction]
+fn gpkg_fill<'py>(
+    py: Python<'py>,
+    path: std::path::PathBuf,
+    vertices: PyReadonlyArray2<'py, f64>,
+    z: PyReadonlyArray1<'py, f64>,
+    layers: Vec<GpkgLayerArg<'py>>,
+) -> PyResult<Vec<(usize, f64, f64)>> {
+    let xy = borrow_rows::<2, f64>(&vertices)?;
+    let z = z.as_slice()?;
+    let mut rows = Vec::with_capacity(layers.len());
+    let mut reals = Vec::new();
+    let mut codes = Vec::new();
+    for (table, kind, index, columns) in &layers {
+        rows.push(match (kind.as_str(), index) {
+            ("points", None) => GpkgRows::Points,
+            ("triangles", Some(t)) => GpkgRows::Triangles(to_u32_rows::<3>(t, table)?),
+            ("segments", Some(s)) => GpkgRows::Segments(to_u32_rows::<2>(s, table)?),
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "{table}: geometry {kind:?} with{} vertex indices",
+                    if index.is_some() { "" } else { "out" }
+                )))
+            }
+        });
+        for (_, values, names) in columns {
+            match names {
+                None => reals.push(values.extract::<PyReadonlyArray1<'py, f64>>()?),
+                Some(_) => codes.push(values.extract::<PyReadonlyArray1<'py, u8>>()?),
+            }
+        }
+    }
+    let mut reals = reals
+        .iter()
+        .map(|a| a.as_slice())
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter();
+    let mut codes = codes
+        .iter()
+        .map(|a| a.as_slice())
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter();
+    let mut spec = Vec::with_capacity(layers.len());
+    for ((table, _, _, columns), rows) in layers.iter().zip(&rows) {
+        let geometry = match rows {
+            GpkgRows::Points => tin_gpkg::Geometry::Points,
+            GpkgRows::Triangles(t) => tin_gpkg::Geometry::Triangles(t),
+            GpkgRows::Segments(s) => tin_gpkg::Geometry::Segments(s),
+        };
+        let columns = columns
+            .iter()
+            .map(|(name, _, names)| {
+                let column = match names {
+                    None => tin_gpkg::Column::Real(reals.next().expect("one per column")),
+                    Some(names) => tin_gpkg::Column::Text {
+                        codes: codes.next().expect("one per column"),
+                        names,
+                    },
+                };
+                (name.as_str(), column)
+            })
+            .collect();
+        spec.push(tin_gpkg::Layer {
+            table,
+            geometry,
+            columns,
+        });
+    }
+    let vertices = tin_gpkg::Vertices { xy, z };
+    let filled = py
+        .detach(|| tin_gpkg::fill(&path, vertices, &spec))
+        .map_err(|e| PyRuntimeError::new_err(format!("{}: {e}", path.display())))?;
+    Ok(filled
+        .iter()
+        .map(|f| (f.rows, f.rows_seconds, f.index_seconds))
+        .collect())
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(conforming_delaunay, m)?)?;
@@ -437,6 +535,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(triangle_regions, m)?)?;
     m.add_function(wrap_pyfunction!(interpolate, m)?)?;
     m.add_function(wrap_pyfunction!(grid_tin, m)?)?;
+    m.add_function(wrap_pyfunction!(gpkg_fill, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
