@@ -1,20 +1,25 @@
 """Gridding speed: the Delaunay TIN of ~1e6 uniform random points (UTM-sized coordinates)
-rasterised onto grids of 1e6 to 1e8 cells by the engine's ``grid_tin`` kernel, and the
-whole ``grid_surface`` (kernel + uncertainty + flag) at the largest size.
+rasterised onto grids of 1e6 to 1e8 cells by the engine's ``grid_tin`` kernel (the
+``values``, ``triangle`` and ``measured_distance`` bands) and by the whole ``grid_surface``
+(elevation, uncertainty and flag, all three from one pass of the kernel).
 
     python benchmarks/grid_benchmark.py [--points 1000000] [--cells 1e6 1e7 1e8]
-        [--threads 0] [--out benchmarks/results/grid_benchmark.md]
+        [--threads 0] [--no-numpy-baseline] [--out benchmarks/results/grid_benchmark.md]
 
-Prints a Markdown table (cells, seconds, cells/s) and writes it to ``--out``. Timings are
-wall clock on whatever else the machine is doing; the CPU seconds of the process are
-printed beside them, since a shared machine inflates wall time.
+At the largest size it also times the former implementation (kernel, then the uncertainty
+and flag in numpy: ``reference_bands`` of ``tests/test_grid.py``) and checks that both give
+the same bands. Prints a Markdown table (cells, seconds, cells/s) and writes it to
+``--out``. Timings are wall clock on whatever else the machine is doing; the CPU seconds of
+the process are printed beside them, since a shared machine inflates wall time.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -56,6 +61,12 @@ def main() -> None:
     ap.add_argument("--cells", type=float, nargs="+", default=[1e6, 1e7, 1e8])
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument(
+        "--no-numpy-baseline",
+        dest="baseline",
+        action="store_false",
+        help="skip timing the former numpy uncertainty/flag at the largest size",
+    )
+    ap.add_argument(
         "--out", type=Path, default=Path(__file__).parent / "results" / "grid_benchmark.md"
     )
     args = ap.parse_args()
@@ -96,15 +107,46 @@ def main() -> None:
         out, wall, cpu = timed(kernel)
         row("kernel grid_tin", side * side, int((out["triangle"] >= 0).sum()), wall, cpu)
         del out
-    side = round(np.sqrt(max(args.cells)))
-    grid, wall, cpu = timed(lambda: grid_surface(tin, SIDE / side, threads=args.threads))
-    row(
-        "grid_surface (kernel + uncertainty + flag)",
-        grid.nx * grid.ny,
-        int(grid.valid.sum()),
-        wall,
-        cpu,
-    )
+    for target in args.cells:
+        side = round(np.sqrt(target))
+        grid, wall, cpu = timed(
+            lambda side=side: grid_surface(tin, SIDE / side, threads=args.threads)
+        )
+        row(
+            "grid_surface (one pass: elevation + uncertainty + flag)",
+            grid.nx * grid.ny,
+            int(grid.valid.sum()),
+            wall,
+            cpu,
+        )
+        if target != max(args.cells):
+            del grid
+            gc.collect()
+    if args.baseline:
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+        from test_grid import reference_bands
+
+        (_, uncertainty, flag), wall, cpu = timed(lambda: reference_bands(tin, grid, grid.model))
+        row(
+            "former: kernel, then uncertainty + flag in numpy",
+            grid.nx * grid.ny,
+            int((flag != 0).sum()),
+            wall,
+            cpu,
+        )
+        valid = ~np.isnan(uncertainty)
+        same_flag = bool(np.array_equal(flag, grid.flag))
+        same_nan = bool(np.array_equal(valid, ~np.isnan(grid.uncertainty)))
+        worst = float(
+            (np.abs(grid.uncertainty[valid] - uncertainty[valid]) / uncertainty[valid]).max()
+        )
+        lines.append("")
+        lines.append(
+            f"One pass vs former at {grid.nx * grid.ny:,} cells: flag identical: {same_flag}; "
+            f"uncertainty nodata identical: {same_nan}; largest relative difference of the "
+            f"uncertainty: {worst:.3g}."
+        )
+        print(lines[-1])
     lines.append("")
     lines.append(f"Load average at the end: {os.getloadavg()[0]:.1f}.")
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -1,6 +1,7 @@
 """The gridding kernel (``tin_refine.kernels.grid_tin``) and ``products.grid.grid_surface``,
 numpy only: exact vertex values, linearity inside triangles, nodata exactly outside the
-domain (a land hole and outside the hull), one owner per cell, the flag and uncertainty."""
+domain (a land hole and outside the hull), one owner per cell, the flag and uncertainty;
+the one-pass kernel bands against the former numpy evaluation (:func:`reference_bands`)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from tin_refine import kernels
+from tin_refine import _core, kernels
 from tin_refine.errors import InputError
 from tin_refine.products.grid import (
     FLAG_INTERPOLATED,
@@ -263,3 +264,107 @@ def test_bounds_give_the_exact_origin():
     )
     assert grid.geotransform[0] == ORIGIN[0] + 1 and grid.geotransform[3] == ORIGIN[1] + 20
     assert grid.shape == (6, 10)
+
+
+# ------------------------------------------- one-pass bands vs the former numpy evaluation
+
+
+def reference_bands(tin: SurfaceTin, grid, model: UncertaintyModel):
+    """The uncertainty and flag as ``grid_surface`` computed them in numpy before the
+    kernel did (from the kernel's ``triangle`` and ``measured_distance`` bands)."""
+    measured = tin.source == VERTEX_SOURCES.index("sounding")
+    raster = kernels.grid_tin(
+        tin.vertices, tin.triangles, tin.z, measured, grid.x0, grid.y_top, grid.cell,
+        grid.nx, grid.ny,
+    )  # fmt: skip
+    elevation, owner, distance = raster["values"], raster["triangle"], raster["measured_distance"]
+    valid = owner >= 0
+    corners_z = tin.z[tin.triangles]
+    depth_range = (corners_z.max(axis=1) - corners_z.min(axis=1)).astype(np.float32)
+    c = tin.vertices[tin.triangles]
+    edges = np.hypot(*(np.roll(c, -1, axis=1) - c).transpose(2, 0, 1))
+    longest = edges.max(axis=1).astype(np.float32)
+    uncertainty = np.full(elevation.shape, np.nan, dtype=np.float32)
+    t, r = owner[valid], distance[valid]
+    length = longest[t]
+    r = np.where(np.isnan(r), length, r)
+    reach = np.minimum(np.float32(1.0), r / np.maximum(length, np.float32(1e-30)))
+    interp = np.float32(model.alpha) * depth_range[t] * reach + np.float32(model.beta) * r
+    depth = np.maximum(-elevation[valid], np.float32(0.0))
+    tvu2 = np.float32(model.a) ** 2 + (np.float32(model.b) * depth) ** 2
+    uncertainty[valid] = np.sqrt(tvu2 + interp * interp)
+    flag = np.where(valid, np.uint8(FLAG_INTERPOLATED), np.uint8(FLAG_NODATA))
+    flag[valid & (distance <= np.float32(grid.cell))] = FLAG_MEASURED
+    xy = tin.vertices[measured]
+    col = np.floor((xy[:, 0] - grid.x0) / grid.cell)
+    row = np.floor((grid.y_top - xy[:, 1]) / grid.cell)
+    inside = (col >= 0) & (col < grid.nx) & (row >= 0) & (row < grid.ny)
+    col, row = col[inside].astype(np.int64), row[inside].astype(np.int64)
+    hit = flag[row, col] != FLAG_NODATA
+    flag[row[hit], col[hit]] = FLAG_MEASURED
+    return elevation, uncertainty, flag
+
+
+def assert_matches_reference(tin: SurfaceTin, grid, model: UncertaintyModel) -> None:
+    elevation, uncertainty, flag = reference_bands(tin, grid, model)
+    np.testing.assert_array_equal(grid.elevation, elevation)
+    np.testing.assert_array_equal(grid.flag, flag)
+    np.testing.assert_array_equal(np.isnan(grid.uncertainty), np.isnan(uncertainty))
+    valid = ~np.isnan(uncertainty)
+    diff = np.abs(grid.uncertainty[valid].astype(np.float64) - uncertainty[valid])
+    assert (diff <= 1e-6 * np.abs(uncertainty[valid])).all(), diff.max()
+
+
+def random_tin(seed: int, n: int = 400) -> SurfaceTin:
+    """The Delaunay TIN of random points at UTM magnitudes, some of them soundings, some
+    drying (z > 0), a few duplicates of the grid's cell corners."""
+    rng = np.random.default_rng(seed)
+    pts = ORIGIN + rng.uniform(0, 200, (n, 2))
+    pts[: n // 10] = ORIGIN + rng.integers(0, 50, (n // 10, 2)) * 4.0  # on cell corners
+    out = _core.conforming_delaunay(np.unique(pts, axis=0), np.empty((0, 2), np.int64))
+    v = out["vertices"]
+    z = rng.uniform(-60, 3, len(v))
+    source = np.where(
+        rng.random(len(v)) < 0.6, VERTEX_SOURCES.index("sounding"), VERTEX_SOURCES.index("steiner")
+    ).astype(np.uint8)
+    return SurfaceTin(
+        vertices=v,
+        z=z,
+        source=source,
+        triangles=out["triangles"],
+        constraint_edges=np.empty((0, 2), np.int64),
+        constraint_kind=np.empty(0, np.uint8),
+        crs="EPSG:32618",
+    )
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_one_pass_bands_match_the_numpy_evaluation_on_random_tins(seed):
+    tin = random_tin(seed)
+    order = sorted(S44_ORDERS)[seed % len(S44_ORDERS)]
+    model = UncertaintyModel(order=order, alpha=0.3 + 0.1 * seed, beta=0.005 * seed)
+    for cell, threads in ((4.0, 1), (1.7, 0), (0.5, 2)):
+        grid = grid_surface(tin, cell, model=model, threads=threads)
+        assert_matches_reference(tin, grid, model)
+    # The fixtures above: a hole and soundings on every other vertex, and a single one.
+    for t in (surface(), surface(hole=None, sounding_every=1_000_000)):
+        assert_matches_reference(t, grid_surface(t, 1.0, model=model), model)
+
+
+def test_kernel_bands_are_what_was_asked_for():
+    vertices, tris = lattice(4, 2.0)
+    z = -np.arange(len(vertices), dtype=np.float64)
+    m = np.ones(len(vertices), bool)
+    args = (vertices, tris, z, m, ORIGIN[0], ORIGIN[1] + 8.0, 0.5, 16, 16)
+    out = kernels.grid_tin(*args, bands=("uncertainty", "flag"), model=(0.5, 0.013, 0.5, 0.01))
+    assert set(out) == {"values", "uncertainty", "flag"}
+    assert out["uncertainty"].dtype == np.float32 and out["flag"].dtype == np.uint8
+    assert out["flag"].shape == (16, 16) and (out["flag"] != FLAG_NODATA).all()
+    assert set(kernels.grid_tin(*args, bands=())) == {"values"}
+    assert set(kernels.grid_tin(*args)) == {"values", "triangle", "measured_distance"}
+    with pytest.raises(InputError, match="needs model"):
+        kernels.grid_tin(*args, bands=("uncertainty",))
+    with pytest.raises(InputError, match="unknown band"):
+        kernels.grid_tin(*args, bands=("depth",))
+    with pytest.raises(InputError, match="finite numbers"):
+        kernels.grid_tin(*args, bands=("uncertainty",), model=(0.5, -1, 0.5, 0.01))

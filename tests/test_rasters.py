@@ -213,6 +213,19 @@ def harbour_tin(tmp_path_factory):
     return tin, out
 
 
+def test_harbour_grid_matches_the_numpy_evaluation(harbour_tin):
+    """The one-pass kernel's uncertainty and flag against the former numpy code."""
+    from test_grid import assert_matches_reference
+
+    from tin_refine.io.read_tin import read_tin
+    from tin_refine.products.grid import UncertaintyModel
+
+    tin = read_tin(harbour_tin[0])
+    assert (tin.source == 0).any()
+    for cell, model in ((5.0, UncertaintyModel()), (2.0, UncertaintyModel("special", 0.7, 0.02))):
+        assert_matches_reference(tin, grid_surface(tin, cell, model=model), model)
+
+
 def cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "tin_refine", *args],

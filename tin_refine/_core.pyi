@@ -39,6 +39,8 @@ def grid_tin(
     nx: int,
     ny: int,
     threads: int = 0,
+    bands: list[str] = ...,
+    model: tuple[float, float, float, float] | None = None,
 ) -> dict[str, np.ndarray]: ...
 def gpkg_fill(
     path: str,

@@ -26,6 +26,9 @@ from .errors import InputError
 
 __all__ = ["grid_tin", "interpolate", "merge_close", "nearest_within", "triangle_regions"]
 
+#: The bands :func:`grid_tin` can return besides ``values``.
+GRID_BANDS = ("triangle", "measured_distance", "uncertainty", "flag")
+
 # The engine numbers vertices with u32 and keeps the largest value as "none".
 _MAX_INDEX = 2**32 - 2
 
@@ -215,9 +218,12 @@ def grid_tin(
     nx: int,
     ny: int,
     *,
+    bands: tuple[str, ...] = ("triangle", "measured_distance"),
+    model: tuple[float, float, float, float] | None = None,
     threads: int = 0,
 ) -> dict[str, np.ndarray]:
-    """Rasterise a TIN onto a north-up grid by linear interpolation at the cell centres.
+    """Rasterise a TIN onto a north-up grid by linear interpolation at the cell centres,
+    with the other bands asked for computed in the same pass.
 
     The grid has the GDAL geotransform ``(x0, cell, 0, y_top, 0, -cell)``: cell ``(row j,
     column i)`` has its centre at ``x0 + (i + 0.5) * cell``, ``y_top - (j + 0.5) * cell``.
@@ -234,16 +240,31 @@ def grid_tin(
     measured : (V,) array of bool, True for measured vertices (soundings)
     x0, y_top, cell : float, the grid's top-left corner and cell size (> 0)
     nx, ny : int, columns and rows
+    bands : names of the bands to return besides ``values`` (any of :data:`GRID_BANDS`;
+        default ``("triangle", "measured_distance")``); bands not asked for are neither
+        computed nor allocated
+    model : ``(a, b, alpha, beta)``, needed for ``"uncertainty"``: the S-44 coefficients
+        and the interpolation term of :mod:`tin_refine.products.grid`
     threads : int, worker threads (default: 0, the machine's cores up to 8); the result
         does not depend on it
 
     Returns
     -------
-    dict of (ny, nx) arrays, row 0 at the top:
-    ``values`` float32 (NaN outside every triangle), ``triangle`` int32 (the owning
-    triangle, -1 outside), ``measured_distance`` float32 (distance from the centre to the
-    nearest measured corner of the owning triangle; with none, to the nearest measured
-    vertex across its edges; NaN if none of those either, or outside).
+    dict of (ny, nx) arrays, row 0 at the top: ``values`` float32 (NaN outside every
+    triangle) and the bands asked for:
+
+    - ``triangle`` int32: the owning triangle, -1 outside;
+    - ``measured_distance`` float32: distance ``r`` from the centre to the nearest measured
+      corner of the owning triangle; with none, to the nearest measured vertex across its
+      edges; NaN if none of those either, or outside;
+    - ``uncertainty`` float32: ``sqrt(a² + (b·d)² + I²)``, ``d = max(-value, 0)``,
+      ``I = alpha·ρ·min(1, r/L) + beta·r`` with ``ρ`` the owning triangle's depth range,
+      ``L`` its longest edge and ``r = L`` where ``r`` is NaN; NaN outside;
+    - ``flag`` uint8: 1 where ``r <= cell`` or a measured vertex lies in the cell's square
+      (west and north edges included), 2 in any other cell with a value, 0 outside.
+
+    All arithmetic of ``uncertainty`` is float32 in the order written, as a numpy
+    evaluation of the same formula on the float32 ``values`` and ``measured_distance``.
     """
     verts = _coordinates(vertices, "vertices")
     tris = _triangles(triangles, len(verts))
@@ -264,6 +285,21 @@ def grid_tin(
     if cell <= 0.0:
         raise InputError(f"cell must be > 0, got {cell!r}")
     nx, ny = _count(nx, "nx"), _count(ny, "ny")
+    if isinstance(bands, str):
+        bands = (bands,)
+    unknown = [b for b in bands if b not in GRID_BANDS and b != "values"]
+    if unknown:
+        raise InputError(f"unknown band {unknown[0]!r}; expected one of {GRID_BANDS}")
+    coefficients = None
+    if model is not None:
+        try:
+            coefficients = tuple(float(v) for v in model)
+        except (TypeError, ValueError):
+            raise InputError(f"model must be (a, b, alpha, beta), got {model!r}") from None
+        if len(coefficients) != 4 or not all(math.isfinite(v) and v >= 0 for v in coefficients):
+            raise InputError(f"model must be four finite numbers >= 0, got {model!r}")
+    elif "uncertainty" in bands:
+        raise InputError("the uncertainty band needs model=(a, b, alpha, beta)")
     return _call(
         _core.grid_tin,
         verts,
@@ -276,6 +312,8 @@ def grid_tin(
         nx,
         ny,
         _count(threads, "threads"),
+        [str(b) for b in bands],
+        coefficients,
     )
 
 

@@ -1,7 +1,8 @@
 """Gridding a :class:`~tin_refine.survey.SurfaceTin`: elevation, uncertainty and a flag per cell.
 
-Numpy only (the rasterising is the engine's ``grid_tin`` kernel); reading a template
-raster needs rasterio and is imported only then.
+The three bands come from one pass of the engine's ``grid_tin`` kernel (Rust, threads,
+float32 outputs written directly: about 9 bytes per cell and no full-size temporaries);
+numpy only around it. Reading a template raster needs rasterio and is imported only then.
 
 Geometry. A north-up grid with GDAL geotransform ``(x0, cell, 0, y_top, 0, -cell)``,
 pixel-is-area: cell ``(row j, column i)`` covers ``[x0 + i·cell, x0 + (i+1)·cell] ×
@@ -21,7 +22,9 @@ b = 0.013; see :data:`S44_ORDERS`), ``r`` the distance from the cell centre to t
 measured sounding among the corners of its triangle (a triangle with none — a sliver
 between coastline and breakline vertices — uses the soundings across its edges; with none
 there either, ``r = L``), ``ρ`` the triangle's depth range (highest minus lowest corner),
-``L`` its longest edge, ``α = 0.5`` and ``β = 0.01`` (m per m).
+``L`` its longest edge, ``α = 0.5`` and ``β = 0.01`` (m per m). The kernel evaluates it in
+float32 on the float32 elevation, in the order written (``ρ`` and ``L`` from float64
+differences, rounded once).
 
 Why this shape. At a sounding the grid is the measurement, so its uncertainty is the
 survey's own: TVU at that depth (S-44's allowance for the order; a survey's own TPU, if
@@ -206,20 +209,23 @@ def grid_surface(
         x0, y_top, cell, nx, ny = grid_geometry(tin, cell, bounds)
     measured = np.asarray(tin.source) == VERTEX_SOURCES.index("sounding")
     raster = kernels.grid_tin(
-        tin.vertices, tin.triangles, tin.z, measured, x0, y_top, cell, nx, ny, threads=threads
+        tin.vertices,
+        tin.triangles,
+        tin.z,
+        measured,
+        x0,
+        y_top,
+        cell,
+        nx,
+        ny,
+        bands=("uncertainty", "flag"),
+        model=(model.a, model.b, model.alpha, model.beta),
+        threads=threads,
     )
-    elevation = raster["values"]
-    owner = raster["triangle"]
-    valid = owner >= 0
-    distance = raster["measured_distance"]
-    uncertainty = _uncertainty(tin, elevation, owner, distance, valid, model)
-    flag = np.where(valid, np.uint8(FLAG_INTERPOLATED), np.uint8(FLAG_NODATA))
-    flag[valid & (distance <= np.float32(cell))] = FLAG_MEASURED
-    _flag_cells_holding_soundings(flag, tin.vertices[measured], x0, y_top, cell)
     return Grid(
-        elevation=elevation,
-        uncertainty=uncertainty,
-        flag=flag,
+        elevation=raster["values"],
+        uncertainty=raster["uncertainty"],
+        flag=raster["flag"],
         x0=x0,
         y_top=y_top,
         cell=cell,
@@ -255,8 +261,9 @@ def grid_geometry(
     if bounds is None:
         if tin.n_vertices == 0:
             raise InputError("the TIN has no vertices: nothing to grid")
-        used = np.unique(np.asarray(tin.triangles).ravel())
-        xy = tin.vertices[used] if used.size else tin.vertices
+        used = np.zeros(tin.n_vertices, dtype=bool)
+        used[np.asarray(tin.triangles).ravel()] = True  # linear, unlike np.unique
+        xy = tin.vertices[used] if used.any() else tin.vertices
         xmin, ymin = xy.min(axis=0)
         xmax, ymax = xy.max(axis=0)
         xmin, ymin = math.floor(xmin / cell) * cell, math.floor(ymin / cell) * cell
@@ -297,46 +304,3 @@ def template_geometry(
             f"{path}: the template's CRS ({template_crs.to_string()}) is not the TIN's ({crs})"
         )
     return float(t.c), float(t.f), float(t.a), int(width), int(height)
-
-
-def _uncertainty(
-    tin: SurfaceTin,
-    elevation: np.ndarray,
-    owner: np.ndarray,
-    distance: np.ndarray,
-    valid: np.ndarray,
-    model: UncertaintyModel,
-) -> np.ndarray:
-    """The model of the module notes, per cell, float32; NaN where not valid."""
-    corners_z = tin.z[tin.triangles]  # (T, 3)
-    depth_range = (corners_z.max(axis=1) - corners_z.min(axis=1)).astype(np.float32)
-    c = tin.vertices[tin.triangles]  # (T, 3, 2)
-    edges = np.hypot(*(np.roll(c, -1, axis=1) - c).transpose(2, 0, 1))
-    longest = edges.max(axis=1).astype(np.float32)
-    out = np.full(elevation.shape, np.nan, dtype=np.float32)
-    t = owner[valid]
-    r = distance[valid]
-    length = longest[t]
-    r = np.where(np.isnan(r), length, r)
-    reach = np.minimum(np.float32(1.0), r / np.maximum(length, np.float32(1e-30)))
-    interp = np.float32(model.alpha) * depth_range[t] * reach + np.float32(model.beta) * r
-    depth = np.maximum(-elevation[valid], np.float32(0.0))
-    tvu2 = np.float32(model.a) ** 2 + (np.float32(model.b) * depth) ** 2
-    out[valid] = np.sqrt(tvu2 + interp * interp)
-    return out
-
-
-def _flag_cells_holding_soundings(
-    flag: np.ndarray, xy: np.ndarray, x0: float, y_top: float, cell: float
-) -> None:
-    """Set flag 1 in valid cells whose square holds a sounding (west and north edges
-    belong to the cell)."""
-    if len(xy) == 0:
-        return
-    ny, nx = flag.shape
-    col = np.floor((xy[:, 0] - x0) / cell)
-    row = np.floor((y_top - xy[:, 1]) / cell)
-    inside = (col >= 0) & (col < nx) & (row >= 0) & (row < ny)
-    col, row = col[inside].astype(np.int64), row[inside].astype(np.int64)
-    hit = flag[row, col] != FLAG_NODATA
-    flag[row[hit], col[hit]] = FLAG_MEASURED

@@ -42,11 +42,27 @@
 //! further: at the vertex opposite each of its edges in the neighbouring triangle. If none
 //! of those is measured either, the distance is NaN and the caller decides.
 //!
+//! Uncertainty and flag (optional bands, see [`Outputs`]), in the same pass and in f32, the
+//! operations in the order `tin_refine/products/grid.py` documents them (so they match a
+//! numpy evaluation of the same formulas bit for bit, up to `hypot`):
+//!
+//! ```text
+//!   U = sqrt(a² + (b·d)² + I²),  d = max(−value, 0),  I = α·ρ·min(1, r/L) + β·r
+//! ```
+//!
+//! with `ρ` the owning triangle's depth range and `L` its longest edge (per-triangle
+//! constants, computed once), `r` the distance above (`L` where that is NaN). The flag is 1
+//! (measured-adjacent) where `r ≤ cell` or a measured vertex lies in the cell's square (west
+//! and north edges included: column `floor((x − x0)/cell)`, row `floor((y_top − y)/cell)`),
+//! 2 (interpolated) in any other owned cell, 0 where no triangle owns the centre.
+//!
 //! Speed. Triangles are bucketed by bands of rows; worker threads take bands from a shared
 //! queue and write only their band's slice of the outputs, so the result does not depend on
 //! the number of threads. Per triangle and row, the candidate columns come from the
 //! triangle's floating-point extent on that row widened by one cell each side; the exact tests
-//! then decide, so the widening costs a few tests and never a wrong answer.
+//! then decide, so the widening costs a few tests and never a wrong answer. Bands that are
+//! not asked for are not allocated; without the `triangle` band the owners (needed by the tie
+//! rule) live in a per-worker scratch buffer of one band, which stays in cache.
 
 use std::sync::Mutex;
 
@@ -110,7 +126,46 @@ impl Sample for f64 {
     }
 }
 
-/// The rasters of [`grid_tin`], each `ny × nx` in row-major order (row 0 at the top).
+/// Parameters of the uncertainty band (see the module notes): the IHO S-44 coefficients
+/// `a` (metres) and `b`, and the interpolation term's `alpha` and `beta` (per metre).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Uncertainty {
+    pub a: f64,
+    pub b: f64,
+    pub alpha: f64,
+    pub beta: f64,
+}
+
+/// Which bands besides `values` [`grid_tin_with`] fills; the others stay empty vectors.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Outputs {
+    pub triangle: bool,
+    pub measured_distance: bool,
+    pub uncertainty: Option<Uncertainty>,
+    pub flag: bool,
+}
+
+impl Outputs {
+    /// `values`, `triangle` and `measured_distance`: what [`grid_tin`] returns.
+    pub const KERNEL: Outputs = Outputs {
+        triangle: true,
+        measured_distance: true,
+        uncertainty: None,
+        flag: false,
+    };
+
+    fn needs_distance(&self) -> bool {
+        self.measured_distance || self.uncertainty.is_some() || self.flag
+    }
+}
+
+/// Flag band values.
+pub const FLAG_NODATA: u8 = 0;
+pub const FLAG_MEASURED: u8 = 1;
+pub const FLAG_INTERPOLATED: u8 = 2;
+
+/// The rasters of [`grid_tin_with`], each `ny × nx` in row-major order (row 0 at the top);
+/// a band not asked for in [`Outputs`] is an empty vector.
 #[derive(Debug, Clone)]
 pub struct Raster<T> {
     /// Interpolated Z; NaN where no triangle owns the centre.
@@ -120,6 +175,10 @@ pub struct Raster<T> {
     /// Plan distance to the nearest measured vertex (see the module notes); NaN where
     /// there is no owner or no measured vertex near it.
     pub measured_distance: Vec<f32>,
+    /// 95 % uncertainty (see the module notes); NaN where there is no owner.
+    pub uncertainty: Vec<f32>,
+    /// [`FLAG_MEASURED`], [`FLAG_INTERPOLATED`] or [`FLAG_NODATA`].
+    pub flag: Vec<u8>,
 }
 
 /// One triangle made ready for scanning: corners counter-clockwise, which of its edges own
@@ -134,27 +193,71 @@ struct Prepared {
     near: [u32; 3],
 }
 
+/// Per-triangle constants of the uncertainty band: `alpha·ρ` and `L` (f32, as numpy had them).
+#[derive(Debug, Clone, Copy)]
+struct Terms {
+    alpha_range: f32,
+    longest: f32,
+}
+
+/// The uncertainty band's coefficients in f32.
+#[derive(Debug, Clone, Copy)]
+struct Coefficients {
+    a2: f32,
+    b: f32,
+    beta: f32,
+}
+
 /// Read-only inputs shared by the workers.
 struct Scan<'a> {
     spec: GridSpec,
     vertices: &'a [[f64; 2]],
     z: &'a [f64],
     prepared: &'a [Prepared],
+    /// Per triangle, when the uncertainty band is asked for (else empty).
+    terms: &'a [Terms],
+    coefficients: Option<Coefficients>,
+    needs_distance: bool,
+    /// The cell size in f32 (the flag's `r ≤ cell`).
+    cell32: f32,
 }
 
-/// Rasterise the TIN (`triangles` indexing `vertices`, one `z` per vertex) onto `spec`.
-/// `measured[v]` says whether vertex `v` is a measured sounding. `threads == 0` uses the
-/// machine's available parallelism (at most 8); the output does not depend on it.
-///
-/// # Panics
-/// If `z` or `measured` differ in length from `vertices`, a triangle refers to a missing
-/// vertex, there are `i32::MAX` triangles or more, or `nx * ny` overflows `usize`.
+/// Rasterise the TIN (`triangles` indexing `vertices`, one `z` per vertex) onto `spec`:
+/// `values`, `triangle` and `measured_distance` ([`Outputs::KERNEL`]). See [`grid_tin_with`].
 pub fn grid_tin<T: Sample>(
     vertices: &[[f64; 2]],
     triangles: &[[u32; 3]],
     z: &[f64],
     measured: &[bool],
     spec: GridSpec,
+    threads: usize,
+) -> Raster<T> {
+    grid_tin_with(
+        vertices,
+        triangles,
+        z,
+        measured,
+        spec,
+        Outputs::KERNEL,
+        threads,
+    )
+}
+
+/// Rasterise the TIN (`triangles` indexing `vertices`, one `z` per vertex) onto `spec`,
+/// filling `values` and the bands `outputs` asks for, all in one pass.
+/// `measured[v]` says whether vertex `v` is a measured sounding. `threads == 0` uses the
+/// machine's available parallelism (at most 8); the output does not depend on it.
+///
+/// # Panics
+/// If `z` or `measured` differ in length from `vertices`, a triangle refers to a missing
+/// vertex, there are `i32::MAX` triangles or more, or `nx * ny` overflows `usize`.
+pub fn grid_tin_with<T: Sample>(
+    vertices: &[[f64; 2]],
+    triangles: &[[u32; 3]],
+    z: &[f64],
+    measured: &[bool],
+    spec: GridSpec,
+    outputs: Outputs,
     threads: usize,
 ) -> Raster<T> {
     assert_eq!(z.len(), vertices.len(), "one z per vertex");
@@ -165,47 +268,102 @@ pub fn grid_tin<T: Sample>(
     );
     assert!(triangles.len() < i32::MAX as usize, "too many triangles");
     let cells = spec.nx.checked_mul(spec.ny).expect("grid size overflows");
+    let band = |asked: bool| if asked { cells } else { 0 };
     let mut raster = Raster {
         values: vec![T::NAN; cells],
-        triangle: vec![-1; cells],
-        measured_distance: vec![f32::NAN; cells],
+        triangle: vec![-1; band(outputs.triangle)],
+        measured_distance: vec![f32::NAN; band(outputs.measured_distance)],
+        uncertainty: vec![f32::NAN; band(outputs.uncertainty.is_some())],
+        flag: vec![FLAG_NODATA; band(outputs.flag)],
     };
     if cells == 0 || triangles.is_empty() {
         return raster;
     }
-    let prepared = prepare(vertices, triangles, measured);
+    let (prepared, terms) = prepare(
+        vertices,
+        triangles,
+        z,
+        measured,
+        outputs.uncertainty.map(|m| m.alpha as f32),
+    );
     let threads = worker_count(threads);
     // Bands of 32 rows: small enough that a west-to-east sweep keeps the band's rows in
     // cache, large enough that few triangles straddle two bands.
     let band_rows = 32.min(spec.ny).max(1);
+    let n_bands = spec.ny.div_ceil(band_rows);
     let bands = bucket_by_band(vertices, &prepared, &spec, band_rows);
+    let soundings = if outputs.flag {
+        soundings_by_band(vertices, measured, &spec, band_rows)
+    } else {
+        Buckets::empty(n_bands)
+    };
     let scan = Scan {
         spec,
         vertices,
         z,
         prepared: &prepared,
+        terms: &terms,
+        coefficients: outputs.uncertainty.map(|m| Coefficients {
+            a2: (m.a as f32) * (m.a as f32),
+            b: m.b as f32,
+            beta: m.beta as f32,
+        }),
+        needs_distance: outputs.needs_distance(),
+        cell32: spec.cell as f32,
     };
     let band_cells = band_rows * spec.nx;
     let jobs: Vec<_> = raster
         .values
         .chunks_mut(band_cells)
-        .zip(raster.triangle.chunks_mut(band_cells))
-        .zip(raster.measured_distance.chunks_mut(band_cells))
+        .zip(split(&mut raster.triangle, band_cells, n_bands))
+        .zip(split(&mut raster.measured_distance, band_cells, n_bands))
+        .zip(split(&mut raster.uncertainty, band_cells, n_bands))
+        .zip(split(&mut raster.flag, band_cells, n_bands))
         .enumerate()
-        .map(|(b, ((v, t), d))| (b, v, t, d))
+        .map(
+            |(b, ((((values, owner), distance), uncertainty), flag))| BandJob {
+                b,
+                values,
+                owner,
+                distance,
+                uncertainty,
+                flag,
+            },
+        )
         .collect();
     let queue = Mutex::new(jobs);
     let next = || queue.lock().expect("no worker panicked").pop();
     let work = || {
-        while let Some((b, values, owner, distance)) = next() {
-            let mut out = BandOut {
-                row0: b * band_rows,
-                values,
-                owner,
-                distance,
+        // The owners of one band when the triangle band is not an output.
+        let mut scratch: Vec<i32> = Vec::new();
+        while let Some(job) = next() {
+            let owner = match job.owner {
+                Some(owner) => owner,
+                None => {
+                    scratch.clear();
+                    scratch.resize(job.values.len(), -1);
+                    &mut scratch[..]
+                }
             };
-            for t in scan.west_to_east(bands.of(b)) {
+            let mut out = BandOut {
+                row0: job.b * band_rows,
+                values: job.values,
+                owner,
+                distance: job.distance,
+                uncertainty: job.uncertainty,
+                flag: job.flag,
+            };
+            for t in scan.west_to_east(bands.of(job.b)) {
                 scan.triangle(t, &mut out);
+            }
+            if let Some(flag) = out.flag.as_deref_mut() {
+                let first = out.row0 * spec.nx;
+                for &cell in soundings.of(job.b) {
+                    let f = &mut flag[cell - first];
+                    if *f != FLAG_NODATA {
+                        *f = FLAG_MEASURED;
+                    }
+                }
             }
         }
     };
@@ -219,6 +377,79 @@ pub fn grid_tin<T: Sample>(
         });
     }
     raster
+}
+
+/// One band's slices of the outputs (`None`: not asked for).
+struct BandJob<'o, T> {
+    b: usize,
+    values: &'o mut [T],
+    owner: Option<&'o mut [i32]>,
+    distance: Option<&'o mut [f32]>,
+    uncertainty: Option<&'o mut [f32]>,
+    flag: Option<&'o mut [u8]>,
+}
+
+/// `n_bands` slices of `band_cells` of `v`, or `n_bands` `None`s when `v` is empty.
+fn split<U>(v: &mut [U], band_cells: usize, n_bands: usize) -> Vec<Option<&mut [U]>> {
+    if v.is_empty() {
+        (0..n_bands).map(|_| None).collect()
+    } else {
+        v.chunks_mut(band_cells).map(Some).collect()
+    }
+}
+
+/// A triangle's `alpha·ρ` and `L` in f32, from f64 differences. `L` is the `hypot` of the
+/// edge with the largest squared length (one `hypot` instead of three; the same edge unless
+/// two lengths agree to rounding, and then so do their `hypot`s).
+#[inline]
+fn terms_of(c: &[[f64; 2]; 3], z: [f64; 3], alpha: f32) -> Terms {
+    let range = z[0].max(z[1]).max(z[2]) - z[0].min(z[1]).min(z[2]);
+    let edges = [0, 1, 2].map(|k| [c[(k + 1) % 3][0] - c[k][0], c[(k + 1) % 3][1] - c[k][1]]);
+    let squared = edges.map(|e| e[0] * e[0] + e[1] * e[1]);
+    let k = if squared[0] >= squared[1] { 0 } else { 1 };
+    let k = if squared[2] > squared[k] { 2 } else { k };
+    Terms {
+        alpha_range: alpha * range as f32,
+        longest: edges[k][0].hypot(edges[k][1]) as f32,
+    }
+}
+
+/// The cells (row-major index) holding a measured vertex, grouped by band of rows.
+fn soundings_by_band(
+    vertices: &[[f64; 2]],
+    measured: &[bool],
+    spec: &GridSpec,
+    band_rows: usize,
+) -> Buckets<usize> {
+    let n_bands = spec.ny.div_ceil(band_rows);
+    let cells: Vec<(usize, usize)> = vertices
+        .iter()
+        .zip(measured)
+        .filter(|&(_, &m)| m)
+        .filter_map(|(p, _)| {
+            let col = ((p[0] - spec.x0) / spec.cell).floor();
+            let row = ((spec.y_top - p[1]) / spec.cell).floor();
+            let inside = col >= 0.0 && col < spec.nx as f64 && row >= 0.0 && row < spec.ny as f64;
+            inside.then(|| {
+                let (col, row) = (col as usize, row as usize);
+                (row / band_rows, row * spec.nx + col)
+            })
+        })
+        .collect();
+    let mut start = vec![0u32; n_bands + 1];
+    for &(b, _) in &cells {
+        start[b + 1] += 1;
+    }
+    for b in 0..n_bands {
+        start[b + 1] += start[b];
+    }
+    let mut fill = start.clone();
+    let mut items = vec![0usize; cells.len()];
+    for &(b, cell) in &cells {
+        items[fill[b] as usize] = cell;
+        fill[b] += 1;
+    }
+    Buckets { start, items }
 }
 
 fn worker_count(threads: usize) -> usize {
@@ -238,9 +469,17 @@ fn edge_ends(a: u32, b: u32) -> (u32, u32) {
     }
 }
 
-/// Per triangle: counter-clockwise corners, edge ownership and measured vertices.
+/// Per triangle: counter-clockwise corners, edge ownership and measured vertices, and with
+/// `alpha` the uncertainty band's constants (else an empty vector).
 /// Degenerate triangles get `owns = 0` and are never scanned (see `is_degenerate`).
-fn prepare(vertices: &[[f64; 2]], triangles: &[[u32; 3]], measured: &[bool]) -> Vec<Prepared> {
+fn prepare(
+    vertices: &[[f64; 2]],
+    triangles: &[[u32; 3]],
+    z: &[f64],
+    measured: &[bool],
+    alpha: Option<f32>,
+) -> (Vec<Prepared>, Vec<Terms>) {
+    let mut terms = Vec::with_capacity(if alpha.is_some() { triangles.len() } else { 0 });
     let mut prepared: Vec<Prepared> = triangles
         .iter()
         .enumerate()
@@ -252,7 +491,11 @@ fn prepare(vertices: &[[f64; 2]], triangles: &[[u32; 3]], measured: &[bool]) -> 
                     vertices.len()
                 );
             }
-            let [a, b, c] = tri.map(|v| vertices[v as usize]);
+            let corners = tri.map(|v| vertices[v as usize]);
+            if let Some(alpha) = alpha {
+                terms.push(terms_of(&corners, tri.map(|v| z[v as usize]), alpha));
+            }
+            let [a, b, c] = corners;
             let s = orient2d(a, b, c);
             let v = if s < 0.0 {
                 [tri[0], tri[2], tri[1]]
@@ -272,7 +515,7 @@ fn prepare(vertices: &[[f64; 2]], triangles: &[[u32; 3]], measured: &[bool]) -> 
             finish(t, slot, vertices, measured, &adjacency);
         }
     }
-    prepared
+    (prepared, terms)
 }
 
 /// Edge ownership (the tie rule of the module notes) and the measured vertices of `slot`.
@@ -380,15 +623,23 @@ impl Adjacency {
     }
 }
 
-/// Triangle ids per band of rows, in increasing order (compressed rows).
-struct Bands {
+/// Items per band of rows, in increasing order (compressed rows): triangle ids, or the
+/// cells that hold a sounding.
+struct Buckets<I = u32> {
     start: Vec<u32>,
-    items: Vec<u32>,
+    items: Vec<I>,
 }
 
-impl Bands {
-    fn of(&self, band: usize) -> &[u32] {
+impl<I> Buckets<I> {
+    fn of(&self, band: usize) -> &[I] {
         &self.items[self.start[band] as usize..self.start[band + 1] as usize]
+    }
+
+    fn empty(n_bands: usize) -> Self {
+        Buckets {
+            start: vec![0; n_bands + 1],
+            items: Vec::new(),
+        }
     }
 }
 
@@ -425,7 +676,7 @@ fn bucket_by_band(
     prepared: &[Prepared],
     spec: &GridSpec,
     band_rows: usize,
-) -> Bands {
+) -> Buckets {
     let n_bands = spec.ny.div_ceil(band_rows);
     let band_span = |p: &Prepared| {
         if is_degenerate(p) {
@@ -453,15 +704,18 @@ fn bucket_by_band(
             }
         }
     }
-    Bands { start, items }
+    Buckets { start, items }
 }
 
-/// One band's slices of the outputs, starting at row `row0`.
+/// One band's slices of the outputs, starting at row `row0` (`owner` is the scratch buffer
+/// when the triangle band is not an output).
 struct BandOut<'o, T> {
     row0: usize,
     values: &'o mut [T],
     owner: &'o mut [i32],
-    distance: &'o mut [f32],
+    distance: Option<&'o mut [f32]>,
+    uncertainty: Option<&'o mut [f32]>,
+    flag: Option<&'o mut [u8]>,
 }
 
 /// The x extent of the triangle on the horizontal line `y`, in floating point (the exact
@@ -568,7 +822,24 @@ impl Scan<'_> {
             };
             out.owner[cell] = t as i32;
             out.values[cell] = T::from_f64(value);
-            out.distance[cell] = self.measured_distance(p, q);
+            if !self.needs_distance {
+                continue;
+            }
+            let r = self.measured_distance(p, q);
+            if let Some(distance) = out.distance.as_deref_mut() {
+                distance[cell] = r;
+            }
+            if let Some(flag) = out.flag.as_deref_mut() {
+                // NaN (no measured vertex near) compares false: interpolated.
+                flag[cell] = if r <= self.cell32 {
+                    FLAG_MEASURED
+                } else {
+                    FLAG_INTERPOLATED
+                };
+            }
+            if let (Some(u), Some(k)) = (out.uncertainty.as_deref_mut(), self.coefficients) {
+                u[cell] = uncertainty(k, self.terms[t as usize], value as f32, r);
+            }
         }
     }
 
@@ -615,6 +886,19 @@ impl Scan<'_> {
             f32::NAN
         }
     }
+}
+
+/// The 95 % uncertainty of the module notes at a cell of elevation `value` and distance `r`
+/// (NaN: no measured vertex near, `r = L`), in f32 and in the order numpy evaluated it.
+#[inline]
+fn uncertainty(k: Coefficients, terms: Terms, value: f32, r: f32) -> f32 {
+    let r = if r.is_nan() { terms.longest } else { r };
+    let reach = (r / terms.longest.max(1e-30)).min(1.0);
+    let interp = terms.alpha_range * reach + k.beta * r;
+    let depth = (-value).max(0.0);
+    let bd = k.b * depth;
+    let tvu2 = k.a2 + bd * bd;
+    (tvu2 + interp * interp).sqrt()
 }
 
 /// The triangle's plane in a frame at its first corner (differences of nearby UTM
@@ -891,7 +1175,134 @@ mod test {
             })
     }
 
+    /// The uncertainty and flag of the module notes from the kernel bands, evaluated
+    /// separately (as the numpy implementation did).
+    fn reference_bands(
+        vertices: &[[f64; 2]],
+        triangles: &[[u32; 3]],
+        z: &[f64],
+        measured: &[bool],
+        spec: GridSpec,
+        model: Uncertainty,
+        kernel: &Raster<f32>,
+    ) -> (Vec<f32>, Vec<u8>) {
+        let cells = spec.len();
+        let (mut u, mut f) = (vec![f32::NAN; cells], vec![FLAG_NODATA; cells]);
+        for k in 0..cells {
+            let Ok(t) = usize::try_from(kernel.triangle[k]) else {
+                continue;
+            };
+            let tri = triangles[t];
+            let zs = tri.map(|v| z[v as usize]);
+            let range = (zs.iter().copied().fold(f64::MIN, f64::max)
+                - zs.iter().copied().fold(f64::MAX, f64::min)) as f32;
+            let c = tri.map(|v| vertices[v as usize]);
+            let longest = (0..3)
+                .map(|e| (c[(e + 1) % 3][0] - c[e][0]).hypot(c[(e + 1) % 3][1] - c[e][1]))
+                .fold(0.0, f64::max) as f32;
+            let d = kernel.measured_distance[k];
+            let r = if d.is_nan() { longest } else { d };
+            let reach = (r / longest.max(1e-30)).min(1.0);
+            let interp = model.alpha as f32 * range * reach + model.beta as f32 * r;
+            let depth = (-kernel.values[k]).max(0.0);
+            let tvu2 = (model.a as f32).powi(2) + (model.b as f32 * depth).powi(2);
+            u[k] = (tvu2 + interp * interp).sqrt();
+            f[k] = if d <= spec.cell as f32 {
+                FLAG_MEASURED
+            } else {
+                FLAG_INTERPOLATED
+            };
+        }
+        for (p, _) in vertices.iter().zip(measured).filter(|(_, &m)| m) {
+            let col = ((p[0] - spec.x0) / spec.cell).floor();
+            let row = ((spec.y_top - p[1]) / spec.cell).floor();
+            if col >= 0.0 && row >= 0.0 && col < spec.nx as f64 && row < spec.ny as f64 {
+                let k = row as usize * spec.nx + col as usize;
+                if f[k] != FLAG_NODATA {
+                    f[k] = FLAG_MEASURED;
+                }
+            }
+        }
+        (u, f)
+    }
+
+    #[test]
+    fn outputs_not_asked_for_are_empty() {
+        let (vertices, triangles) = lattice(3, 1.0, [0.0, 0.0]);
+        let z = vec![-1.0; vertices.len()];
+        let m = all_measured(vertices.len());
+        let spec = GridSpec {
+            x0: 0.0,
+            y_top: 3.0,
+            cell: 0.25,
+            nx: 12,
+            ny: 12,
+        };
+        let only_flag = Outputs {
+            flag: true,
+            ..Outputs::default()
+        };
+        let r: Raster<f32> = grid_tin_with(&vertices, &triangles, &z, &m, spec, only_flag, 2);
+        assert_eq!(r.values.len(), 144);
+        assert!(r.triangle.is_empty() && r.measured_distance.is_empty());
+        assert!(r.uncertainty.is_empty());
+        assert!(r.flag.iter().all(|&f| f != FLAG_NODATA));
+        // Every vertex is measured, cells are a quarter of a square: r <= cell only near them.
+        assert!(r.flag.contains(&FLAG_INTERPOLATED));
+        let all = Outputs {
+            uncertainty: Some(Uncertainty {
+                a: 0.5,
+                b: 0.013,
+                alpha: 0.5,
+                beta: 0.01,
+            }),
+            flag: true,
+            ..Outputs::KERNEL
+        };
+        let r: Raster<f32> = grid_tin_with(&[], &[], &[], &[], spec, all, 1);
+        assert!(r.uncertainty.iter().all(|u| u.is_nan()));
+        assert!(r.flag.iter().all(|&f| f == FLAG_NODATA));
+    }
+
     proptest! {
+        #[test]
+        fn uncertainty_and_flag_match_the_separate_evaluation(
+            (vertices, triangles, z) in jittered_mesh(),
+            threads in 1usize..4,
+            measured_mod in 1usize..5,
+            cell in prop::sample::select(vec![0.0625, 0.125, 0.3]),
+            model in (0.0..1.0f64, 0.0..0.05f64, 0.0..1.0f64, 0.0..0.1f64),
+        ) {
+            let spec = GridSpec {
+                x0: -0.5,
+                y_top: 6.5,
+                cell,
+                nx: (7.0 / cell) as usize,
+                ny: (7.0 / cell) as usize,
+            };
+            let measured: Vec<bool> =
+                (0..vertices.len()).map(|v| v % measured_mod == 1).collect();
+            let model = Uncertainty { a: model.0, b: model.1, alpha: model.2, beta: model.3 };
+            let kernel: Raster<f32> =
+                grid_tin_with(&vertices, &triangles, &z, &measured, spec, Outputs::KERNEL, 1);
+            let all = Outputs { uncertainty: Some(model), flag: true, ..Outputs::KERNEL };
+            let r: Raster<f32> =
+                grid_tin_with(&vertices, &triangles, &z, &measured, spec, all, threads);
+            let products = Outputs { triangle: false, measured_distance: false, ..all };
+            let lean: Raster<f32> =
+                grid_tin_with(&vertices, &triangles, &z, &measured, spec, products, threads);
+            let (u, f) =
+                reference_bands(&vertices, &triangles, &z, &measured, spec, model, &kernel);
+            prop_assert_eq!(&r.triangle, &kernel.triangle);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            prop_assert_eq!(bits(&r.values), bits(&kernel.values));
+            prop_assert_eq!(bits(&lean.values), bits(&kernel.values));
+            prop_assert_eq!(bits(&r.uncertainty), bits(&u));
+            prop_assert_eq!(bits(&lean.uncertainty), bits(&u));
+            prop_assert_eq!(&r.flag, &f);
+            prop_assert_eq!(&lean.flag, &f);
+        }
+
         #[test]
         fn matches_brute_force(
             (vertices, triangles, z) in jittered_mesh(),

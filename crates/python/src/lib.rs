@@ -358,10 +358,57 @@ fn check_vertex_refs(tris: &[[u32; 3]], n_vertices: usize) -> PyResult<()> {
     }
 }
 
-/// grid_tin(vertices, triangles, z, measured, x0, y_top, cell, nx, ny, threads) -> dict of
-/// (ny, nx) arrays: values float32, triangle int32 (-1 outside), measured_distance float32
+/// The bands `grid_tin` may return, besides `values`.
+const GRID_BANDS: [&str; 4] = ["triangle", "measured_distance", "uncertainty", "flag"];
+
+/// `Outputs` from band names and the optional uncertainty model `(a, b, alpha, beta)`.
+fn grid_outputs(
+    bands: &[String],
+    model: Option<(f64, f64, f64, f64)>,
+) -> PyResult<tin_engine::grid::Outputs> {
+    let mut outputs = tin_engine::grid::Outputs::default();
+    for band in bands {
+        match band.as_str() {
+            "values" => {}
+            "triangle" => outputs.triangle = true,
+            "measured_distance" => outputs.measured_distance = true,
+            "flag" => outputs.flag = true,
+            "uncertainty" => {
+                let Some((a, b, alpha, beta)) = model else {
+                    return Err(PyValueError::new_err(
+                        "the uncertainty band needs a model (a, b, alpha, beta)",
+                    ));
+                };
+                if ![a, b, alpha, beta]
+                    .iter()
+                    .all(|v| v.is_finite() && *v >= 0.0)
+                {
+                    return Err(PyValueError::new_err(format!(
+                        "the uncertainty model needs finite values >= 0, got {:?}",
+                        (a, b, alpha, beta)
+                    )));
+                }
+                outputs.uncertainty = Some(tin_engine::grid::Uncertainty { a, b, alpha, beta });
+            }
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "unknown band {other:?}; expected values or one of {GRID_BANDS:?}"
+                )))
+            }
+        }
+    }
+    Ok(outputs)
+}
+
+/// grid_tin(vertices, triangles, z, measured, x0, y_top, cell, nx, ny, threads, bands,
+/// model) -> dict of (ny, nx) arrays: values float32 and the bands asked for (default
+/// triangle int32 (-1 outside), measured_distance float32; also uncertainty float32 with
+/// model = (a, b, alpha, beta), flag uint8), all from one pass.
 #[pyfunction]
-#[pyo3(signature = (vertices, triangles, z, measured, x0, y_top, cell, nx, ny, threads=0))]
+#[pyo3(signature = (
+    vertices, triangles, z, measured, x0, y_top, cell, nx, ny, threads=0,
+    bands=vec!["triangle".to_owned(), "measured_distance".to_owned()], model=None,
+))]
 #[allow(clippy::too_many_arguments)]
 fn grid_tin<'py>(
     py: Python<'py>,
@@ -375,7 +422,10 @@ fn grid_tin<'py>(
     nx: usize,
     ny: usize,
     threads: usize,
+    bands: Vec<String>,
+    model: Option<(f64, f64, f64, f64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let outputs = grid_outputs(&bands, model)?;
     let verts = borrow_rows::<2, f64>(&vertices)?;
     let tris = to_u32_rows::<3>(&triangles, "triangles")?;
     let zs = z
@@ -414,17 +464,35 @@ fn grid_tin<'py>(
         nx,
         ny,
     };
-    let raster =
-        py.detach(|| tin_engine::grid::grid_tin::<f32>(verts, &tris, zs, flags, spec, threads));
+    let raster = py.detach(|| {
+        tin_engine::grid::grid_tin_with::<f32>(verts, &tris, zs, flags, spec, outputs, threads)
+    });
     debug_assert_eq!(raster.values.len(), cells);
-    let shape = (ny, nx);
     let d = PyDict::new(py);
-    let values = Array2::from_shape_vec(shape, raster.values).expect("shape matches");
-    let owner = Array2::from_shape_vec(shape, raster.triangle).expect("shape matches");
-    let distance = Array2::from_shape_vec(shape, raster.measured_distance).expect("shape matches");
-    d.set_item("values", values.into_pyarray(py))?;
-    d.set_item("triangle", owner.into_pyarray(py))?;
-    d.set_item("measured_distance", distance.into_pyarray(py))?;
+    // Moved into numpy without a copy.
+    fn band<'py, T: numpy::Element>(
+        d: &Bound<'py, PyDict>,
+        name: &str,
+        shape: (usize, usize),
+        data: Vec<T>,
+    ) -> PyResult<()> {
+        let array = Array2::from_shape_vec(shape, data).expect("shape matches");
+        d.set_item(name, array.into_pyarray(d.py()))
+    }
+    let shape = (ny, nx);
+    band(&d, "values", shape, raster.values)?;
+    if outputs.triangle {
+        band(&d, "triangle", shape, raster.triangle)?;
+    }
+    if outputs.measured_distance {
+        band(&d, "measured_distance", shape, raster.measured_distance)?;
+    }
+    if outputs.uncertainty.is_some() {
+        band(&d, "uncertainty", shape, raster.uncertainty)?;
+    }
+    if outputs.flag {
+        band(&d, "flag", shape, raster.flag)?;
+    }
     Ok(d)
 }
 
