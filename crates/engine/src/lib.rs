@@ -4,6 +4,7 @@
 //! See `ARCHITECTURE.md` at the repository root for how the modules depend on each other.
 pub mod cluster;
 pub mod conform;
+pub mod contour;
 pub mod error;
 pub mod etcm;
 pub mod hash;
