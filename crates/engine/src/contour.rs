@@ -31,14 +31,23 @@
 //! Geometrically the crossing is placed on the vertex itself (the infinitesimal rounds to
 //! zero), so a line may pass through a vertex exactly at its level. Where such vertices are
 //! surrounded by shallower ones the perturbed deep region is an infinitesimal sliver around
-//! a point, an edge or a chain of edges: its lines collapse onto them. Such pieces are
-//! removed: every line and ring bounding a band *component* (connected set of band pieces)
-//! of zero area is dropped — decided combinatorially, not by measuring — and repeated points
-//! and back-and-forth spikes along edges exactly at a level are removed from what remains.
-//! What can remain is the real geometry of the level set: a saddle exactly at a level is an
-//! X, and there two lines of that level touch at the vertex; a bridge of edges exactly at
-//! a level between two deeper holes is run along on both sides. Lines of *different* levels
-//! never meet.
+//! a point, an edge or a chain of edges, and its lines collapse onto them. Three clean-ups,
+//! all decided combinatorially or by exact equality of points, never by a tolerance:
+//! 1. Lines and rings bounding a band *component* (connected set of band pieces) of zero
+//!    area are dropped (`Banding::is_null_piece`).
+//! 2. A *wall* — a segment along an edge whose two ends are exactly at the level with
+//!    shallower water on both sides (or on its only side, on the domain boundary) — is not
+//!    a contour: the sea bed only touches the level there. Lines are cut at walls and the
+//!    pieces joined again at the wall's vertices (`join_fragments`); for the bands the two
+//!    sides of a wall cancel, so the shallower band is one region across it.
+//! 3. Repeated points and back-and-forth spikes are removed from lines; band rings are
+//!    traced through such vertices with the sharpest left turn and split where they still
+//!    touch themselves, so each ring is simple.
+//!
+//! What remains is the real geometry of the level set: at a saddle exactly at a level the
+//! level set is an X, and two lines of that level touch at the vertex (as band polygons
+//! touch there); a terrace edge exactly at the level (deeper water across it) is a contour
+//! along a TIN edge. Lines of *different* levels never meet.
 //!
 //! Crossing points are computed from the edge's lower-numbered end (and equal to a vertex
 //! when that vertex is at the level), so both triangles of an edge get bit-identical points.
@@ -446,6 +455,7 @@ impl<'a> Banding<'a> {
                 self.components.union(p, q);
             }
         }
+        self.join_across_walls();
         self.has_area = vec![false; n as usize];
         for t in 0..self.triangles.len() {
             let (lo, hi) = self.band_range(t);
@@ -457,6 +467,26 @@ impl<'a> Banding<'a> {
             }
         }
         Ok(())
+    }
+
+    /// A wall (see `is_wall`) is no boundary in the limit: the shallower band's pieces on
+    /// its two sides are one region.
+    fn join_across_walls(&mut self) {
+        for j in 0..self.levels.len() {
+            for s in 0..self.segments[j].len() {
+                let seg = self.segments[j][s];
+                let Some(across) = self.wall_across(&seg, j) else {
+                    continue;
+                };
+                if across != EMPTY {
+                    let (p, q) = (
+                        self.piece(seg.tri, j as u32),
+                        self.piece(across / 3, j as u32),
+                    );
+                    self.components.union(p, q);
+                }
+            }
+        }
     }
 
     /// Whether piece `(t, k)` has zero area. Only the deepest band of a triangle can: when
@@ -633,22 +663,25 @@ impl Banding<'_> {
     /// segment is not a contour: the sea bed only touches the level there. A segment along
     /// an edge with deeper water across it is a real contour (a terrace at the level).
     fn is_wall(&self, s: &Segment, j: usize) -> bool {
+        self.wall_across(s, j).is_some()
+    }
+
+    /// For a wall, the side across it (`EMPTY` on the domain boundary); `None` otherwise.
+    fn wall_across(&self, s: &Segment, j: usize) -> Option<u32> {
         let tri = self.triangles[s.tri as usize];
         let level = self.levels[j];
         let deep = tri.map(|v| self.band[v as usize] > j as u32);
-        let Some(k) = (0..3).find(|&k| deep[k] && deep[(k + 1) % 3] && !deep[(k + 2) % 3]) else {
-            return false;
-        };
+        let k = (0..3).find(|&k| deep[k] && deep[(k + 1) % 3] && !deep[(k + 2) % 3])?;
         if self.values[tri[k] as usize] != level || self.values[tri[(k + 1) % 3] as usize] != level
         {
-            return false;
+            return None;
         }
         let across = self.topo.twin(3 * s.tri + k as u32);
         if across == EMPTY {
-            return true;
+            return Some(EMPTY);
         }
         let far = self.triangles[across as usize / 3][(across as usize % 3 + 2) % 3];
-        self.band[far as usize] <= j as u32
+        (self.band[far as usize] <= j as u32).then_some(across)
     }
 
     /// A chain as one line, or as fragments between its walls.
@@ -908,6 +941,22 @@ impl Banding<'_> {
     }
 }
 
+/// A directed boundary stretch of one band with its two end positions, band on its left;
+/// `tri` is the triangle whose band piece it bounds.
+#[derive(Debug, Clone, Copy)]
+struct Stretch {
+    band: u32,
+    tri: u32,
+    from: [f64; 2],
+    to: [f64; 2],
+}
+
+/// Position as a map key; `+ 0.0` makes -0.0 and 0.0 one key.
+#[inline]
+fn key(p: [f64; 2]) -> (u64, u64) {
+    ((p[0] + 0.0).to_bits(), (p[1] + 0.0).to_bits())
+}
+
 struct Ring {
     root: u32,
     band: u32,
@@ -917,11 +966,22 @@ struct Ring {
 
 /// The bands between consecutive `levels` as polygons (see [`DepthAreas`]).
 ///
-/// Each band's boundary is traced from the pieces (contour segments and domain boundary
-/// stretches): at every node a band has exactly one piece leaving, by the tie rule. A ring's
-/// band component is that of the triangle piece beside its first stretch; each component
-/// with area has one counter-clockwise ring (its exterior) and its holes. Polygons come by
-/// band, then by their lowest band piece (triangle order).
+/// Steps:
+/// 1. Every band's boundary as pieces between nodes: both halves of each contour segment
+///    and the domain boundary sides cut at the levels (`boundary_pieces`). Pieces of
+///    zero-area band components are dropped (see the module notes).
+/// 2. The pieces as stretches between positions; zero-length ones (at a vertex exactly at
+///    a level) dropped, and pairs of opposite stretches of one band cancelled: they are the
+///    two sides of a wall, a zero-width slit, or the back and forth of a spike, and keeping
+///    them would make rings run along themselves (invalid polygons).
+/// 3. Rings traced by position (`trace_loops`): where several stretches of a band leave
+///    one point (a vertex at a level, a pinch of the domain) the sharpest left turn is
+///    taken, which keeps touching regions apart; a ring that still visits a point twice
+///    is split there into simple rings (`split_loop`).
+/// 4. Rings grouped by band component: counter-clockwise ones are exteriors, clockwise
+///    ones holes, each hole given to the exterior of its component that contains it.
+///
+/// Polygons come by band, then by component (lowest band piece, i.e. triangle order).
 pub fn depth_areas(
     vertices: &[[f64; 2]],
     triangles: &[[u32; 3]],
@@ -929,89 +989,221 @@ pub fn depth_areas(
     levels: &[f64],
 ) -> Result<DepthAreas, ContourError> {
     let mut banding = Banding::new(vertices, triangles, values, levels)?;
-    let n_levels = levels.len() as u64;
+    let n_levels = (levels.len() as u64).max(1);
     let nodes = Nodes {
-        n_levels: n_levels.max(1),
-        corner_base: banding.topo.edge_ends.len() as u64 * n_levels.max(1),
+        n_levels,
+        corner_base: banding.topo.edge_ends.len() as u64 * n_levels,
     };
-    let pieces = banding.boundary_pieces(&nodes);
     let mut out = DepthAreas {
         ring_offsets: vec![0],
         polygon_offsets: vec![0],
         band_area: vec![0.0; levels.len() + 1],
         ..DepthAreas::default()
     };
-    let mut rings = Vec::new();
-    for members in trace_rings(&pieces) {
-        let first = pieces[members[0]];
-        let root = banding
-            .components
-            .find(banding.piece(first.tri, first.band));
-        if !banding.has_area[root as usize] {
-            out.degenerate_dropped += 1;
+    let mut stretches = Vec::new();
+    for piece in banding.boundary_pieces(&nodes) {
+        if !banding.component_has_area(piece.tri, piece.band) {
             continue;
         }
-        let points = clean_closed(
-            members
-                .iter()
-                .map(|&p| banding.node_xy(&nodes, pieces[p].from)),
+        let (from, to) = (
+            banding.node_xy(&nodes, piece.from),
+            banding.node_xy(&nodes, piece.to),
         );
-        let area2 = if points.len() >= 3 {
-            ring_area2(&points)
-        } else {
-            0.0
-        };
-        if area2 == 0.0 {
-            out.degenerate_dropped += 1;
-            continue;
+        if key(from) != key(to) {
+            stretches.push(Stretch {
+                band: piece.band,
+                tri: piece.tri,
+                from,
+                to,
+            });
         }
-        rings.push(Ring {
-            root,
-            band: first.band,
-            points,
-            area2,
-        });
+    }
+    let stretches = cancel_opposites(stretches);
+    let mut rings = Vec::new();
+    for (band, members) in trace_loops(&stretches, &mut out.anomalies) {
+        for (points, tris) in split_loop(&stretches, &members) {
+            let area2 = if points.len() >= 3 {
+                ring_area2(&points)
+            } else {
+                0.0
+            };
+            if area2 == 0.0 {
+                out.degenerate_dropped += 1;
+                continue;
+            }
+            let root = banding.components.find(banding.piece(tris, band));
+            rings.push(Ring {
+                root,
+                band,
+                points,
+                area2,
+            });
+        }
     }
     assemble_polygons(rings, &mut out);
     Ok(out)
 }
 
-/// Follows each piece by the piece of its band leaving the node it ends at; every piece is
-/// in exactly one ring. Rings start at their first piece in `pieces` order.
-fn trace_rings(pieces: &[Piece]) -> Vec<Vec<usize>> {
-    let mut order: Vec<usize> = (0..pieces.len()).collect();
-    order.sort_unstable_by_key(|&p| (pieces[p].band, pieces[p].from));
-    let leaving = |band: u32, node: u64| -> usize {
-        let i = order.partition_point(|&p| (pieces[p].band, pieces[p].from) < (band, node));
-        debug_assert!(
-            i < order.len() && (pieces[order[i]].band, pieces[order[i]].from) == (band, node)
-        );
-        order[i]
+/// Step 2: keeps, of the stretches between two points in one band, only the surplus of
+/// one direction over the other (in input order).
+fn cancel_opposites(stretches: Vec<Stretch>) -> Vec<Stretch> {
+    let ends = |s: &Stretch| {
+        let (a, b) = (key(s.from), key(s.to));
+        (s.band, a.min(b), a.max(b))
     };
-    let mut used = vec![false; pieces.len()];
-    let mut rings = Vec::new();
-    for start in 0..pieces.len() {
+    let mut order: Vec<usize> = (0..stretches.len()).collect();
+    order.sort_by_key(|&i| ends(&stretches[i])); // stable: input order within a group
+    let mut keep = vec![false; stretches.len()];
+    let mut i = 0;
+    while i < order.len() {
+        let group = ends(&stretches[order[i]]);
+        let n = order[i..]
+            .iter()
+            .take_while(|&&k| ends(&stretches[k]) == group)
+            .count();
+        let (forward, backward): (Vec<usize>, Vec<usize>) = order[i..i + n]
+            .iter()
+            .partition(|&&k| key(stretches[k].from) == group.1);
+        let surplus = if forward.len() > backward.len() {
+            &forward[backward.len()..]
+        } else {
+            &backward[forward.len()..]
+        };
+        for &k in surplus {
+            keep[k] = true;
+        }
+        i += n;
+    }
+    stretches
+        .into_iter()
+        .zip(keep)
+        .filter_map(|(s, k)| k.then_some(s))
+        .collect()
+}
+
+/// Angular class of `r` seen from `p`, clockwise from the ray `p → q`: 0 the ray itself,
+/// 1 its right half-plane, 2 straight on, 3 its left half-plane (exact signs).
+fn clockwise_class(p: [f64; 2], q: [f64; 2], r: [f64; 2]) -> u8 {
+    let o = orient2d(p, q, r);
+    if o < 0.0 {
+        1
+    } else if o > 0.0 {
+        3
+    } else if (q[0] - p[0]) * (r[0] - p[0]) + (q[1] - p[1]) * (r[1] - p[1]) > 0.0 {
+        0
+    } else {
+        2
+    }
+}
+
+/// Of the stretches leaving `p`, the first clockwise from the ray back to `q` (where the
+/// ring came from): the sharpest left turn.
+fn sharpest_left(stretches: &[Stretch], p: [f64; 2], q: [f64; 2], leaving: &[usize]) -> usize {
+    let mut best = leaving[0];
+    for &c in &leaving[1..] {
+        let (rb, rc) = (stretches[best].to, stretches[c].to);
+        let (kb, kc) = (clockwise_class(p, q, rb), clockwise_class(p, q, rc));
+        // In one half-plane, c comes first when best lies clockwise of it.
+        if kc < kb || (kc == kb && kc % 2 == 1 && orient2d(p, rc, rb) < 0.0) {
+            best = c;
+        }
+    }
+    best
+}
+
+/// Step 3: rings of stretches. At each point the choice depends only on the stretch
+/// arriving, and the stretches of a band alternate in and out around every point, so the
+/// choices pair arrivals with departures one to one and every ring closes.
+fn trace_loops(stretches: &[Stretch], anomalies: &mut usize) -> Vec<(u32, Vec<usize>)> {
+    use std::collections::HashMap;
+    let mut leaving: HashMap<(u32, (u64, u64)), Vec<usize>> = HashMap::new();
+    for (i, s) in stretches.iter().enumerate() {
+        leaving.entry((s.band, key(s.from))).or_default().push(i);
+    }
+    let mut used = vec![false; stretches.len()];
+    let mut loops = Vec::new();
+    for start in 0..stretches.len() {
         if used[start] {
             continue;
         }
+        let band = stretches[start].band;
         let mut members = Vec::new();
         let mut cur = start;
-        while !used[cur] {
+        loop {
             used[cur] = true;
             members.push(cur);
-            cur = leaving(pieces[cur].band, pieces[cur].to);
+            let s = stretches[cur];
+            let next = match leaving.get(&(band, key(s.to))).map(Vec::as_slice) {
+                Some([only]) => *only,
+                Some(many) if !many.is_empty() => sharpest_left(stretches, s.to, s.from, many),
+                _ => {
+                    *anomalies += 1; // an open boundary: cannot happen (see above)
+                    break;
+                }
+            };
+            if next == start {
+                break;
+            }
+            if used[next] {
+                *anomalies += 1;
+                break;
+            }
+            cur = next;
         }
-        debug_assert_eq!(cur, start, "band boundaries are closed rings");
-        rings.push(members);
+        loops.push((band, members));
     }
-    rings
+    loops
 }
 
-/// Groups rings by component: the counter-clockwise ring is the exterior, the clockwise
-/// ones its holes. Writes polygons in (band, component) order.
+/// Step 3, end: a ring through some point twice is cut there into simple rings. Returns
+/// each ring's points (first not repeated) and a triangle beside it.
+fn split_loop(stretches: &[Stretch], members: &[usize]) -> Vec<(Vec<[f64; 2]>, u32)> {
+    use std::collections::HashMap;
+    let mut out = Vec::new();
+    let mut stack: Vec<([f64; 2], u32)> = Vec::with_capacity(members.len());
+    let mut seen: HashMap<(u64, u64), usize> = HashMap::new();
+    for &m in members {
+        let s = stretches[m];
+        if let Some(&at) = seen.get(&key(s.from)) {
+            // The points after the first visit of s.from form a loop closed by this visit.
+            let tail = stack.split_off(at);
+            for (p, _) in &tail[1..] {
+                seen.remove(&key(*p));
+            }
+            let tri = tail[0].1;
+            out.push((tail.into_iter().map(|(p, _)| p).collect(), tri));
+        }
+        seen.insert(key(s.from), stack.len());
+        stack.push((s.from, s.tri));
+    }
+    if !stack.is_empty() {
+        let tri = stack[0].1;
+        out.push((stack.into_iter().map(|(p, _)| p).collect(), tri));
+    }
+    out
+}
+
+/// Even-odd containment of `p` in a ring (first point not repeated), with exact side tests;
+/// a point on the ring counts as outside.
+fn in_ring(ring: &[[f64; 2]], p: [f64; 2]) -> bool {
+    let mut inside = false;
+    for i in 0..ring.len() {
+        let (a, b) = (ring[i], ring[(i + 1) % ring.len()]);
+        if (a[1] > p[1]) != (b[1] > p[1]) {
+            let s = orient2d(a, b, p);
+            if s != 0.0 && (s > 0.0) == (b[1] > a[1]) {
+                inside = !inside;
+            }
+        }
+    }
+    inside
+}
+
+/// Step 4: polygons in (band, component) order; within a component the exteriors by
+/// decreasing area, each hole given to the smallest exterior containing the midpoint of
+/// its first side (a hole shares no side with an exterior of its band after step 2).
 fn assemble_polygons(mut rings: Vec<Ring>, out: &mut DepthAreas) {
-    // Stable: rings of one component keep their trace order.
-    rings.sort_by_key(|r| (r.band, r.root));
+    rings.sort_by_key(|r| (r.band, r.root)); // stable: trace order within a component
     let mut i = 0;
     while i < rings.len() {
         let j = i + rings[i..]
@@ -1019,20 +1211,26 @@ fn assemble_polygons(mut rings: Vec<Ring>, out: &mut DepthAreas) {
             .take_while(|r| r.root == rings[i].root)
             .count();
         let group = &rings[i..j];
-        let exteriors: Vec<&Ring> = group.iter().filter(|r| r.area2 > 0.0).collect();
-        let holes: Vec<&Ring> = group.iter().filter(|r| r.area2 < 0.0).collect();
-        if exteriors.is_empty() {
-            out.anomalies += holes.len();
-        } else {
-            out.anomalies += exteriors.len() - 1;
-            // Largest exterior takes the holes; any other becomes a polygon of its own.
-            let main = (0..exteriors.len())
-                .max_by(|&a, &b| exteriors[a].area2.total_cmp(&exteriors[b].area2))
-                .expect("non-empty");
-            for (e, exterior) in exteriors.iter().enumerate() {
-                let with: &[&Ring] = if e == main { &holes } else { &[] };
-                push_polygon(exterior, with, out);
+        let mut exteriors: Vec<&Ring> = group.iter().filter(|r| r.area2 > 0.0).collect();
+        exteriors.sort_by(|a, b| b.area2.total_cmp(&a.area2));
+        let mut holes_of: Vec<Vec<&Ring>> = vec![Vec::new(); exteriors.len()];
+        for hole in group.iter().filter(|r| r.area2 < 0.0) {
+            let owner = if exteriors.len() == 1 {
+                Some(0)
+            } else {
+                let (a, b) = (hole.points[0], hole.points[1]);
+                let mid = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+                (0..exteriors.len())
+                    .rev()
+                    .find(|&e| in_ring(&exteriors[e].points, mid))
+            };
+            match owner {
+                Some(e) => holes_of[e].push(hole),
+                None => out.anomalies += 1,
             }
+        }
+        for (exterior, holes) in exteriors.iter().zip(&holes_of) {
+            push_polygon(exterior, holes, out);
         }
         i = j;
     }
@@ -1346,6 +1544,23 @@ mod test {
                 }
             }
         }
+        // Simple rings, and no side shared by two rings of one band (either direction).
+        let mut sides = std::collections::HashSet::new();
+        for (q, w) in d.polygon_offsets.windows(2).enumerate() {
+            for ring in &all[w[0]..w[1]] {
+                let open = &ring[..ring.len() - 1];
+                let mut seen = std::collections::HashSet::new();
+                if !open.iter().all(|p| seen.insert(key(*p))) {
+                    return Err(format!("polygon {q}: a ring visits a point twice"));
+                }
+                for k in 0..open.len() {
+                    let (a, b) = (key(open[k]), key(open[(k + 1) % open.len()]));
+                    if !sides.insert((d.polygon_band[q], a.min(b), a.max(b))) {
+                        return Err(format!("polygon {q}: a side is on two rings of its band"));
+                    }
+                }
+            }
+        }
         let total: f64 = d.band_area.iter().sum();
         let want = tin_area(vertices, triangles);
         if (total - want).abs() > 1e-9 * want.abs().max(1e-300) {
@@ -1451,8 +1666,7 @@ mod test {
         let (c, d) = check_all(&vertices, &triangles, &values, &[5.0]).unwrap();
         assert!(c.part_offsets.len() == 1 && c.degenerate_dropped == 1);
         assert_eq!(d.polygon_band, vec![0]);
-        // The pit's own ring, and the hole it would make in band 0 (collapsed to a point).
-        assert_eq!(d.degenerate_dropped, 2);
+        // The pit's ring and the hole it would make in band 0 collapse to a point.
         assert_eq!(rings(&d).len(), 1);
         // A shoal exactly at the level: deeper-or-equal everywhere, no line at all.
         values = vec![9.0; vertices.len()];
@@ -1469,10 +1683,9 @@ mod test {
         values[1..=6].fill(5.0);
         let (c, d) = check_all(&vertices, &triangles, &values, &[5.0]).unwrap();
         assert_eq!(c.part_offsets.len(), 1);
-        // The zero-width loop still separates band 0 into a disc and the annulus around
-        // it (whose hole is that disc): they tile the domain, but are not merged.
-        assert_eq!(d.polygon_band, vec![0, 0]);
-        assert_eq!(rings(&d).len(), 3);
+        // The zero-width loop is no boundary: band 0 is one disc.
+        assert_eq!(d.polygon_band, vec![0]);
+        assert_eq!(rings(&d).len(), 1);
     }
 
     #[test]
