@@ -28,3 +28,15 @@ def interpolate(
     queries: np.ndarray,
     outside: str = "nan",
 ) -> tuple[np.ndarray, np.ndarray]: ...
+def contour_lines(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    values: np.ndarray,
+    levels: np.ndarray,
+) -> dict[str, Any]: ...
+def depth_areas(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    values: np.ndarray,
+    levels: np.ndarray,
+) -> dict[str, Any]: ...

@@ -24,7 +24,14 @@ import numpy as np
 from . import _core
 from .errors import InputError
 
-__all__ = ["interpolate", "merge_close", "nearest_within", "triangle_regions"]
+__all__ = [
+    "contour_lines",
+    "depth_areas",
+    "interpolate",
+    "merge_close",
+    "nearest_within",
+    "triangle_regions",
+]
 
 # The engine numbers vertices with u32 and keeps the largest value as "none".
 _MAX_INDEX = 2**32 - 2
@@ -202,3 +209,76 @@ def interpolate(
     zs = np.ascontiguousarray(zs, dtype=np.float64)
     qs = _coordinates(queries, "queries")
     return _call(_core.interpolate, verts, tris, zs, qs, outside)
+
+
+def _contour_inputs(
+    vertices: Any, triangles: Any, values: Any, levels: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    verts = _coordinates(vertices, "vertices")
+    tris = _triangles(triangles, len(verts))
+    vals = _array(values, "values")
+    if vals.shape != (len(verts),):
+        raise InputError(
+            f"values must have shape ({len(verts)},), one per vertex, got {vals.shape}"
+        )
+    if not (np.issubdtype(vals.dtype, np.floating) or np.issubdtype(vals.dtype, np.integer)):
+        raise InputError(f"values must be numeric, got dtype {vals.dtype}")
+    vals = np.ascontiguousarray(vals, dtype=np.float64)
+    if not np.isfinite(vals).all():
+        raise InputError(f"values[{int(np.argmin(np.isfinite(vals)))}] is not finite")
+    levs = _array(levels, "levels")
+    if levs.ndim != 1 or not (
+        np.issubdtype(levs.dtype, np.floating) or np.issubdtype(levs.dtype, np.integer)
+    ):
+        raise InputError(f"levels must be a 1-D numeric array, got shape {levs.shape}")
+    levs = np.ascontiguousarray(levs, dtype=np.float64)
+    bad = ~np.isfinite(levs)
+    bad[1:] |= levs[1:] <= levs[:-1]
+    if bad.any():
+        raise InputError(
+            f"levels[{int(np.argmax(bad))}] is not finite or not greater than the one before"
+        )
+    return verts, tris, vals, levs
+
+
+def contour_lines(
+    vertices: np.ndarray, triangles: np.ndarray, values: np.ndarray, levels: np.ndarray
+) -> dict[str, Any]:
+    """Contour lines of per-vertex ``values`` at strictly increasing ``levels``, computed
+    exactly on the counter-clockwise ``triangles`` (a manifold mesh, holes allowed).
+
+    Tie rule: a vertex whose value equals a level counts as greater than it ("simulation of
+    simplicity"), so lines never branch and lines of different levels never meet; where
+    the line passes such a vertex its point is the vertex itself. Lines run with greater
+    values on their right. Each crossing point is computed from the edge's lower-numbered
+    vertex, so both triangles of an edge give the same bits. Lines bounding a zero-area
+    region (a vertex or edge exactly at the level with lower values all round) are dropped.
+
+    Returns
+    -------
+    dict with ``xy`` (P, 2) float64; ``part_offsets`` (n + 1,) int64 (part ``i`` is
+    ``xy[part_offsets[i]:part_offsets[i + 1]]``); ``part_level`` (n,) int64 index into
+    ``levels``; ``part_closed`` (n,) bool (closed parts repeat their first point; open ones
+    start and end on the mesh boundary); ``degenerate_dropped`` int.
+    """
+    return _call(_core.contour_lines, *_contour_inputs(vertices, triangles, values, levels))
+
+
+def depth_areas(
+    vertices: np.ndarray, triangles: np.ndarray, values: np.ndarray, levels: np.ndarray
+) -> dict[str, Any]:
+    """The bands of ``values`` between consecutive ``levels`` as polygons that tile the mesh.
+
+    Band 0 is ``value < levels[0]``, band ``k`` is ``levels[k-1] <= value < levels[k]``,
+    band ``L`` is ``value >= levels[-1]`` (same tie rule as :func:`contour_lines`). Each
+    polygon is one connected piece of one band: exterior ring counter-clockwise, holes
+    clockwise, every ring closed.
+
+    Returns
+    -------
+    dict with ``xy`` (Q, 2) float64; ``ring_offsets`` (R + 1,) int64 into ``xy``;
+    ``polygon_offsets`` (n + 1,) int64 into the rings (exterior first); ``polygon_band``
+    (n,) int64; ``band_area`` (L + 1,) float64 plan area per band; ``degenerate_dropped``
+    and ``anomalies`` ints (the latter is always 0 unless the engine has a bug).
+    """
+    return _call(_core.depth_areas, *_contour_inputs(vertices, triangles, values, levels))

@@ -344,6 +344,87 @@ fn interpolate<'py>(
     Ok((values.into_pyarray(py), found.into_pyarray(py)))
 }
 
+/// Vertices, triangles, values and levels as the engine takes them.
+type ContourInputs<'a> = (&'a [[f64; 2]], Vec<[u32; 3]>, &'a [f64], &'a [f64]);
+
+fn contour_inputs<'a>(
+    vertices: &'a PyReadonlyArray2<'_, f64>,
+    triangles: &PyReadonlyArray2<'_, i64>,
+    values: &'a PyReadonlyArray1<'_, f64>,
+    levels: &'a PyReadonlyArray1<'_, f64>,
+) -> PyResult<ContourInputs<'a>> {
+    let verts = borrow_rows::<2, f64>(vertices)?;
+    let tris = to_u32_rows::<3>(triangles, "triangles")?;
+    let contiguous = |a: &'a PyReadonlyArray1<'_, f64>, name: &str| {
+        a.as_slice()
+            .map_err(|_| PyValueError::new_err(format!("{name} must be C-contiguous")))
+    };
+    Ok((
+        verts,
+        tris,
+        contiguous(values, "values")?,
+        contiguous(levels, "levels")?,
+    ))
+}
+
+fn xy_array(xy: Vec<[f64; 2]>) -> Array2<f64> {
+    let n = xy.len();
+    Array2::from_shape_vec((n, 2), xy.into_flattened()).expect("shape matches")
+}
+
+fn offsets(o: &[usize]) -> Vec<i64> {
+    o.iter().map(|&x| x as i64).collect()
+}
+
+/// contour_lines(vertices, triangles, values, levels) -> dict
+#[pyfunction]
+fn contour_lines<'py>(
+    py: Python<'py>,
+    vertices: PyReadonlyArray2<'py, f64>,
+    triangles: PyReadonlyArray2<'py, i64>,
+    values: PyReadonlyArray1<'py, f64>,
+    levels: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (verts, tris, vals, levs) = contour_inputs(&vertices, &triangles, &values, &levels)?;
+    let out = py
+        .detach(|| tin_engine::contour::contour_lines(verts, &tris, vals, levs))
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let d = PyDict::new(py);
+    d.set_item("part_offsets", offsets(&out.part_offsets).into_pyarray(py))?;
+    d.set_item("part_level", to_i64(&out.part_level).into_pyarray(py))?;
+    d.set_item("part_closed", out.part_closed.into_pyarray(py))?;
+    d.set_item("degenerate_dropped", out.degenerate_dropped)?;
+    d.set_item("xy", xy_array(out.xy).into_pyarray(py))?;
+    Ok(d)
+}
+
+/// depth_areas(vertices, triangles, values, levels) -> dict
+#[pyfunction]
+fn depth_areas<'py>(
+    py: Python<'py>,
+    vertices: PyReadonlyArray2<'py, f64>,
+    triangles: PyReadonlyArray2<'py, i64>,
+    values: PyReadonlyArray1<'py, f64>,
+    levels: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (verts, tris, vals, levs) = contour_inputs(&vertices, &triangles, &values, &levels)?;
+    let out = py
+        .detach(|| tin_engine::contour::depth_areas(verts, &tris, vals, levs))
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let d = PyDict::new(py);
+    d.set_item("ring_offsets", offsets(&out.ring_offsets).into_pyarray(py))?;
+    d.set_item(
+        "polygon_offsets",
+        offsets(&out.polygon_offsets).into_pyarray(py),
+    )?;
+    d.set_item("polygon_band", to_i64(&out.polygon_band).into_pyarray(py))?;
+    d.set_item("band_area", out.band_area.into_pyarray(py))?;
+    d.set_item("degenerate_dropped", out.degenerate_dropped)?;
+    d.set_item("anomalies", out.anomalies)?;
+    d.set_item("xy", xy_array(out.xy).into_pyarray(py))?;
+    Ok(d)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(conforming_delaunay, m)?)?;
@@ -352,6 +433,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(nearest_within, m)?)?;
     m.add_function(wrap_pyfunction!(triangle_regions, m)?)?;
     m.add_function(wrap_pyfunction!(interpolate, m)?)?;
+    m.add_function(wrap_pyfunction!(contour_lines, m)?)?;
+    m.add_function(wrap_pyfunction!(depth_areas, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
