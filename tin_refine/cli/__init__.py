@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import TinRefineError
-from . import batch, build, info, triangulate
+from . import batch, build, contours, info, triangulate
 from .common import CliError, Log, emit_summary
 
 __all__ = ["CliError", "main"]
@@ -25,7 +25,7 @@ def parser() -> argparse.ArgumentParser:
         description="Conforming Delaunay TINs of underwater terrain (ETCM, exact predicates).",
     )
     sub = top.add_subparsers(dest="command", required=True)
-    for module in (build, batch, info, triangulate):
+    for module in (build, batch, info, triangulate, contours):
         module.add_parser(sub)
     return top
 
