@@ -56,6 +56,7 @@
 //! so a closed line around a hole is clockwise and one around a shoal counter-clockwise.
 //! Band rings have their band on the left: exterior rings counter-clockwise, holes clockwise.
 
+use crate::hash::{fast_map_with_capacity, FastMap};
 use crate::predicates::orient2d;
 use std::fmt;
 
@@ -152,10 +153,13 @@ pub struct DepthAreas {
     pub polygon_band: Vec<u32>,
     /// Plan area of each band (L + 1 values), from the rings.
     pub band_area: Vec<f64>,
-    /// Rings dropped because they bound zero area or collapsed.
+    /// Traced rings dropped for enclosing zero area (the stretches of zero-area band
+    /// components are left out before tracing and not counted).
     pub degenerate_dropped: usize,
-    /// Rings that did not fit the one-exterior-per-component rule (never seen; counted so
-    /// the tests can insist on zero rather than the code hiding it).
+    /// Rings that did not close, and holes that no exterior of their component contains.
+    /// Zero on every survey-like input tested; seen only on needles a few ulps wide (points
+    /// 1e-45 apart), where rounded crossing points misplace a ring. Counted so callers can
+    /// refuse the result rather than the code hiding a gap.
     pub anomalies: usize,
 }
 
@@ -743,9 +747,9 @@ impl Banding<'_> {
 /// end and one cut start at each of its two vertices, so cuts pair up except on the domain
 /// boundary, where the line then ends.
 fn join_fragments(fragments: Vec<Fragment>) -> Vec<(Vec<[f64; 2]>, bool)> {
-    use std::collections::{HashMap, VecDeque};
+    use std::collections::VecDeque;
     let key = |p: [f64; 2]| (p[0].to_bits(), p[1].to_bits());
-    let mut starts: HashMap<(u64, u64), VecDeque<usize>> = HashMap::new();
+    let mut starts: FastMap<(u64, u64), VecDeque<usize>> = FastMap::default();
     for (i, f) in fragments.iter().enumerate() {
         if f.cut_start {
             starts.entry(key(f.points[0])).or_default().push_back(i);
@@ -1115,8 +1119,8 @@ fn sharpest_left(stretches: &[Stretch], p: [f64; 2], q: [f64; 2], leaving: &[usi
 /// arriving, and the stretches of a band alternate in and out around every point, so the
 /// choices pair arrivals with departures one to one and every ring closes.
 fn trace_loops(stretches: &[Stretch], anomalies: &mut usize) -> Vec<(u32, Vec<usize>)> {
-    use std::collections::HashMap;
-    let mut leaving: HashMap<(u32, (u64, u64)), Vec<usize>> = HashMap::new();
+    let mut leaving: FastMap<(u32, (u64, u64)), Vec<usize>> =
+        fast_map_with_capacity(stretches.len());
     for (i, s) in stretches.iter().enumerate() {
         leaving.entry((s.band, key(s.from))).or_default().push(i);
     }
@@ -1158,10 +1162,9 @@ fn trace_loops(stretches: &[Stretch], anomalies: &mut usize) -> Vec<(u32, Vec<us
 /// Step 3, end: a ring through some point twice is cut there into simple rings. Returns
 /// each ring's points (first not repeated) and a triangle beside it.
 fn split_loop(stretches: &[Stretch], members: &[usize]) -> Vec<(Vec<[f64; 2]>, u32)> {
-    use std::collections::HashMap;
     let mut out = Vec::new();
     let mut stack: Vec<([f64; 2], u32)> = Vec::with_capacity(members.len());
-    let mut seen: HashMap<(u64, u64), usize> = HashMap::new();
+    let mut seen: FastMap<(u64, u64), usize> = FastMap::default();
     for &m in members {
         let s = stretches[m];
         if let Some(&at) = seen.get(&key(s.from)) {
@@ -1826,6 +1829,9 @@ mod test {
         let coordinate = prop_oneof![(0..12i32).prop_map(f64::from), 0.0..12.0f64];
         let value = prop_oneof![
             (0..LEVELS.len()).prop_map(|i| LEVELS[i]),
+            // A hair off a level: crossings a nanometre from a vertex.
+            (0..LEVELS.len(), any::<bool>())
+                .prop_map(|(i, up)| LEVELS[i] + if up { 1e-9 } else { -1e-9 }),
             (-4..8i32).prop_map(|v| f64::from(v) * 0.5),
             -2.0..4.0f64,
         ];
