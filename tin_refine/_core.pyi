@@ -40,3 +40,15 @@ def grid_tin(
     ny: int,
     threads: int = 0,
 ) -> dict[str, np.ndarray]: ...
+def contour_lines(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    values: np.ndarray,
+    levels: np.ndarray,
+) -> dict[str, Any]: ...
+def depth_areas(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    values: np.ndarray,
+    levels: np.ndarray,
+) -> dict[str, Any]: ...
