@@ -50,3 +50,15 @@ def gpkg_fill(
         tuple[str, str, np.ndarray | None, list[tuple[str, np.ndarray, list[str] | None]]]
     ],
 ) -> list[tuple[int, float, float]]: ...
+def contour_lines(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    values: np.ndarray,
+    levels: np.ndarray,
+) -> dict[str, Any]: ...
+def depth_areas(
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    values: np.ndarray,
+    levels: np.ndarray,
+) -> dict[str, Any]: ...
