@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ..depth_names import DEPTH_PATTERNS, depth_fields, is_depth_name, pick_depth_field
 from ..errors import SurveyError
 
 #: What pyogrio raises for an unreadable file or layer (its errors are RuntimeErrors).
@@ -24,24 +25,11 @@ TEXT_SUFFIXES = (".xyz", ".csv", ".txt", ".tsv", ".asc", ".pts", ".dat")
 #: Updates (.001 …) beside the .000 are applied by GDAL (``UPDATES=APPLY``, the default).
 S57_OPEN_OPTIONS = {"SPLIT_MULTIPOINT": "ON", "ADD_SOUNDG_DEPTH": "ON"}
 
-# Field names that mean depth positive down, best first: when a layer has several (DRGARE
-# has DRVAL1 and DRVAL2) the first pattern that matches wins. S-57 attribute acronyms:
-# VALSOU value of sounding, VALDCO value of depth contour, DRVAL1/2 depth range min/max.
-_DEPTH_PATTERNS = tuple(
-    re.compile(p)
-    for p in (
-        r"depth",
-        r"depth_?m",
-        r"depth.*",
-        r".*_depth",
-        r"dpt|dep",
-        r"valsou",
-        r"valdco",
-        r"drval1",
-        r"drval2",
-        r"sounding.*|sndg|sdg",
-    )
-)
+# Which field names mean "depth, positive down" lives in tin_refine.depth_names (no
+# GDAL), shared with the QGIS plugin.
+_DEPTH_PATTERNS = DEPTH_PATTERNS
+# The readers call these through this module.
+__all__ = ["depth_fields", "is_depth_name", "pick_depth_field"]
 
 
 def parse_spec(spec: str | Path) -> tuple[Path, str | None]:
@@ -78,28 +66,6 @@ def is_s57(path: Path) -> bool:
 def open_options(path: Path) -> dict[str, str]:
     """Dataset open options for ``pyogrio`` reads of ``path``."""
     return dict(S57_OPEN_OPTIONS) if is_s57(path) else {}
-
-
-def is_depth_name(name: str) -> bool:
-    """Whether a field named ``name`` holds depth, positive down, by convention."""
-    lowered = name.lower()
-    return any(p.fullmatch(lowered) for p in _DEPTH_PATTERNS)
-
-
-def depth_fields(fields: list[str]) -> list[str]:
-    """The depth-like fields of ``fields``, best first (pattern order, then field order)."""
-    ranked = []
-    for position, name in enumerate(fields):
-        rank = next((r for r, p in enumerate(_DEPTH_PATTERNS) if p.fullmatch(name.lower())), None)
-        if rank is not None:
-            ranked.append((rank, position, name))
-    return [name for _, _, name in sorted(ranked)]
-
-
-def pick_depth_field(fields: list[str]) -> str | None:
-    """The best depth-like field of ``fields``, or None."""
-    found = depth_fields(fields)
-    return found[0] if found else None
 
 
 def find_field(fields: list[str], name: str, where: str) -> str:
