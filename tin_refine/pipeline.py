@@ -179,7 +179,7 @@ def build_tin(
         "z_convention": "elevation positive up; depth = -z",
         "engine_stats": tin.stats,
         "timings": {**timings, "engine_stages": tin.timings},
-        "quality": quality(surface),  # type: ignore[arg-type]
+        "quality": quality(surface),
         "notes": list(survey.notes),
     }
     return replace(surface, report=report)
@@ -508,7 +508,10 @@ def _compact(survey, tin, z, source, lines: _Constraints, keep) -> SurfaceTin:
     kinds = lines.kind[tin.constraint_edge_segment] if len(edges) else np.empty(0, np.uint8)
     # A constraint edge survives when it is an edge of a kept triangle.
     n = tin.n_vertices
-    on_kept = _is_member(edges[:, 0] * n + edges[:, 1], _edge_keys(triangles, n))
+    if keep.all():  # nothing removed: every constraint edge is an edge of a kept triangle
+        on_kept = np.ones(len(edges), dtype=bool)
+    else:
+        on_kept = _is_member(edges[:, 0] * n + edges[:, 1], _edge_keys(triangles, n))
     return SurfaceTin(
         vertices=np.ascontiguousarray(tin.vertices[used]),
         z=z[used],

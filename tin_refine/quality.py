@@ -6,45 +6,57 @@ from typing import Any
 
 import numpy as np
 
-from .model import Tin
+
+def _sides2_and_twice_area(vertices: np.ndarray, triangles: np.ndarray):
+    """Squared side lengths (T, 3), side k opposite vertex k, and twice the plan area (T,).
+
+    Edge vectors are taken relative to each triangle's own vertices, so UTM-sized
+    coordinates keep their precision.
+    """
+    p = vertices[triangles]  # (T, 3, 2)
+    u = p[:, 1] - p[:, 0]
+    v = p[:, 2] - p[:, 0]
+    w = p[:, 2] - p[:, 1]
+    sides2 = np.stack(
+        [w[:, 0] ** 2 + w[:, 1] ** 2, v[:, 0] ** 2 + v[:, 1] ** 2, u[:, 0] ** 2 + u[:, 1] ** 2],
+        axis=1,
+    )
+    twice_area = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
+    return sides2, twice_area
+
+
+def _aar(sides2: np.ndarray, twice_area: np.ndarray) -> np.ndarray:
+    # r/R = 4·A² / (s·a·b·c) with s the half perimeter: relative quantities only.
+    lengths = np.sqrt(sides2)
+    s = 0.5 * lengths.sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        aar = twice_area * twice_area / (s * lengths.prod(axis=1))
+    return np.nan_to_num(aar, nan=0.0)
+
+
+def _min_angles(sides2: np.ndarray, twice_area: np.ndarray) -> np.ndarray:
+    # The smallest angle is opposite the shortest side a: tan A = 4·area / (b² + c² − a²).
+    shortest = sides2.min(axis=1)
+    return np.degrees(np.arctan2(2.0 * twice_area, sides2.sum(axis=1) - 2.0 * shortest))
 
 
 def triangle_aar(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Per-triangle AAR: inradius / circumradius (0.5 for an equilateral triangle).
-
-    r/R = 4·area² ... written as (s−a)(s−b)(s−c)·8 / (abc·... ) would overflow for UTM
-    coordinates; the side-length form r/R = 4·A² / (s·a·b·c) keeps everything relative.
-    """
-    p = vertices[triangles]  # (T, 3, 2)
-    a = np.linalg.norm(p[:, 1] - p[:, 2], axis=1)
-    b = np.linalg.norm(p[:, 2] - p[:, 0], axis=1)
-    c = np.linalg.norm(p[:, 0] - p[:, 1], axis=1)
-    d1 = p[:, 1] - p[:, 0]
-    d2 = p[:, 2] - p[:, 0]
-    area = 0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
-    s = 0.5 * (a + b + c)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        aar = 4.0 * area * area / (s * a * b * c)
-    return np.nan_to_num(aar, nan=0.0)
+    """Per-triangle AAR: inradius / circumradius (0.5 for an equilateral triangle)."""
+    return _aar(*_sides2_and_twice_area(vertices, triangles))
 
 
 def triangle_min_angles(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """Smallest interior angle of each triangle, in degrees."""
-    p = vertices[triangles]
-    angles = []
-    for k in range(3):
-        u = p[:, (k + 1) % 3] - p[:, k]
-        v = p[:, (k + 2) % 3] - p[:, k]
-        cross = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
-        dot = (u * v).sum(axis=1)
-        angles.append(np.degrees(np.arctan2(cross, dot)))
-    return np.min(np.stack(angles, axis=1), axis=1)
+    return _min_angles(*_sides2_and_twice_area(vertices, triangles))
 
 
-def quality(tin: Tin) -> dict[str, Any]:
-    """Quality summary: ``aar_mean`` (the paper's AAR, ideal 0.5), ``aar_min``,
-    ``min_angle_deg`` (smallest angle in the mesh), ``mean_min_angle_deg``, ``n_triangles``."""
-    if tin.n_triangles == 0:
+def quality(tin: Any) -> dict[str, Any]:
+    """Quality summary of anything with ``vertices`` and ``triangles`` (a :class:`Tin` or a
+    :class:`~tin_refine.survey.SurfaceTin`): ``aar_mean`` (the paper's AAR, ideal 0.5),
+    ``aar_min``, ``min_angle_deg`` (smallest angle in the mesh), ``mean_min_angle_deg``,
+    ``n_triangles``."""
+    n = len(tin.triangles)
+    if n == 0:
         return {
             "aar_mean": 0.0,
             "aar_min": 0.0,
@@ -52,12 +64,13 @@ def quality(tin: Tin) -> dict[str, Any]:
             "mean_min_angle_deg": 0.0,
             "n_triangles": 0,
         }
-    aar = triangle_aar(tin.vertices, tin.triangles)
-    angles = triangle_min_angles(tin.vertices, tin.triangles)
+    sides2, twice_area = _sides2_and_twice_area(tin.vertices, tin.triangles)
+    aar = _aar(sides2, twice_area)
+    angles = _min_angles(sides2, twice_area)
     return {
         "aar_mean": float(aar.mean()),
         "aar_min": float(aar.min()),
         "min_angle_deg": float(angles.min()),
         "mean_min_angle_deg": float(angles.mean()),
-        "n_triangles": int(tin.n_triangles),
+        "n_triangles": n,
     }

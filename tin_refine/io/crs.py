@@ -127,7 +127,7 @@ def geodesic_summary(survey: Survey) -> dict[str, Any]:
     xy = np.concatenate(everything)
     lon, lat = to_lonlat.transform(xy[:, 0], xy[:, 1])
     extent = (float(np.min(lon)), float(np.min(lat)), float(np.max(lon)), float(np.max(lat)))
-    soundings = np.concatenate([p.xy for p in survey.soundings])
+    soundings = _hull_candidates(np.concatenate([p.xy for p in survey.soundings]))
     hull = shapely.convex_hull(shapely.multipoints(soundings))
     area_of = "convex hull"
     if shapely.get_type_id(hull) != 3:  # Point or LineString: collinear soundings
@@ -152,6 +152,28 @@ def geodesic_summary(survey: Survey) -> dict[str, Any]:
 
 
 # --- helpers ------------------------------------------------------------------------------
+
+
+def _hull_candidates(xy: np.ndarray) -> np.ndarray:
+    """The points that may be convex-hull vertices (Akl-Toussaint): those not strictly
+    inside the polygon of the extreme points in eight directions. A million soundings
+    shrink to a few thousand before the exact hull is taken."""
+    if len(xy) < 1000:
+        return xy
+    x, y = xy[:, 0] - xy[:, 0].mean(), xy[:, 1] - xy[:, 1].mean()
+    # Counter-clockwise order of the directions: +x, +x+y, +y, -x+y, -x, -x-y, -y, +x-y.
+    keys = (x, x + y, y, y - x, -x, -x - y, -y, x - y)
+    corners = np.array([int(np.argmax(k)) for k in keys])
+    poly = np.stack([x[corners], y[corners]], axis=1)
+    inside = np.ones(len(xy), dtype=bool)
+    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
+        if a[0] == b[0] and a[1] == b[1]:
+            continue
+        # Strictly left of each CCW edge, with a margin against rounding.
+        cross = (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0])
+        scale = abs(b[0] - a[0]) + abs(b[1] - a[1])
+        inside &= cross > 1e-9 * scale * (np.abs(x).max() + np.abs(y).max())
+    return xy[~inside]
 
 
 def _parse_crs(item: Input) -> Any:
