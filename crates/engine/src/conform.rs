@@ -4,7 +4,9 @@
 use crate::error::Error;
 use crate::etcm::{split_units, BudgetExceeded, Method, RefineStats, Refiner, Units};
 use crate::input::{check_input, duplicate_of};
+use crate::mesh::EMPTY;
 use crate::noding::node_segments;
+use crate::order::brio_order;
 use crate::triangulate::Triangulation;
 
 #[derive(Debug, Clone)]
@@ -90,30 +92,46 @@ pub fn conforming_delaunay(
     let mut clock = Clock::start();
     check_input(points, segments)?;
     let dup = duplicate_of(points);
+    let kept: Vec<u32> = (0..points.len() as u32)
+        .filter(|&i| dup[i as usize] == i)
+        .collect();
+    // The mesh numbers its vertices in insertion (BRIO) order, not input order: ids then
+    // follow the Hilbert curve, so the coordinates and triangles that a walk, a flip or a
+    // rotation around a vertex touches are close in memory. With input order every such
+    // access is a cache miss at 1e6 points. `order[v]` is the input row of mesh vertex v.
+    let order = brio_order(points, &kept);
+    drop(kept);
+    let n_kept = order.len();
+    let mut internal = vec![EMPTY; points.len()];
+    for (v, &i) in order.iter().enumerate() {
+        internal[i as usize] = v as u32;
+    }
     // Segment ids along the way: input → non-zero-length → split at vertices → noded.
     let (nonzero, nonzero_input): (Vec<[u32; 2]>, Vec<u32>) = segments
         .iter()
         .enumerate()
-        .map(|(i, s)| ([dup[s[0] as usize], dup[s[1] as usize]], i as u32))
+        .map(|(i, s)| {
+            let end = |k: usize| internal[dup[s[k] as usize] as usize];
+            ([end(0), end(1)], i as u32)
+        })
         .filter(|(s, _)| s[0] != s[1])
         .unzip();
-    let kept: Vec<u32> = (0..points.len() as u32)
-        .filter(|&i| dup[i as usize] == i)
-        .collect();
+    drop(internal);
+    let coords: Vec<[f64; 2]> = order.iter().map(|&i| points[i as usize]).collect();
     let check_and_merge = clock.lap();
-    let mut tri = Triangulation::new(points.to_vec(), &kept)?;
+    let mut tri = Triangulation::in_given_order(coords)?;
     let delaunay = clock.lap();
     // Split at input vertices lying on segments before noding, so crossings are computed
     // between the pieces that refinement will embed, and a vertex on a segment is always
     // a vertex of its chain even where a rounded crossing later bends the piece.
     let split = split_units(&tri.mesh, &nonzero);
-    let noded = node_segments(points, &split.ends);
-    for &p in &noded.points[points.len()..] {
+    let noded = node_segments(&tri.mesh.coords, &split.ends);
+    for &p in &noded.points[n_kept..] {
         let hint = tri.inserter.hint;
         tri.add_vertex(p, hint);
     }
     // The mesh owns the coordinates now; noding's copy would only add to the peak.
-    let n_crossing_vertices = noded.points.len() - points.len();
+    let n_crossing_vertices = noded.points.len() - n_kept;
     let mut noded = noded;
     noded.points = Vec::new();
     let input_of = |k: u32| nonzero_input[split.owner[noded.parent[k as usize] as usize] as usize];
@@ -131,12 +149,33 @@ pub fn conforming_delaunay(
         budget,
         no_new_vertices,
     );
-    let budget_exceeded = refiner.run().err().map(|mut b| {
+    let budget_exceeded = refiner.run().err();
+    let refine = clock.lap();
+    // Back to output numbering: input rows, then noding's and refinement's vertices in the
+    // order they were made (mesh ids from `n_kept` on are already in that order).
+    let shift = (points.len() - n_kept) as u32;
+    let external = |v: u32| {
+        if (v as usize) < n_kept {
+            order[v as usize]
+        } else {
+            v + shift
+        }
+    };
+    let budget_exceeded = budget_exceeded.map(|mut b| {
         b.piece.segment = input_of(refiner.segment_of(b.piece.segment));
+        b.piece.a = external(b.piece.a);
+        b.piece.b = external(b.piece.b);
         b
     });
-    let refine = clock.lap();
-    let edges = refiner.constraint_edges();
+    let mut edges: Vec<([u32; 2], u32)> = refiner
+        .constraint_edges()
+        .into_iter()
+        .map(|([a, b], s)| {
+            let (a, b) = (external(a), external(b));
+            ([a.min(b), a.max(b)], input_of(s))
+        })
+        .collect();
+    edges.sort_unstable();
     let mut refine_stats = refiner.stats.clone();
     refine_stats.split_at_vertices += split.on_vertices;
     let mut added_vertex_segment: Vec<u32> = noded
@@ -152,7 +191,7 @@ pub fn conforming_delaunay(
     );
     drop(refiner);
     let stats = Stats {
-        duplicates_merged: kept.len().abs_diff(points.len()),
+        duplicates_merged: n_kept.abs_diff(points.len()),
         crossings_noded: noded.crossings + noded.crossings_at_ends,
         noding_unresolved: noded.unresolved,
         zero_length_dropped: segments.len() - nonzero.len(),
@@ -170,10 +209,20 @@ pub fn conforming_delaunay(
     // Topology is no longer needed: free it before the output copy to lower the peak.
     tri.mesh.halfedges = Vec::new();
     tri.mesh.vertex_edge = Vec::new();
+    let triangles = tri
+        .mesh
+        .real_triangles()
+        .map(|[a, b, c]| [external(a), external(b), external(c)])
+        .collect();
+    tri.mesh.triangles = Vec::new();
+    let mut vertices = Vec::with_capacity(points.len() + tri.mesh.coords.len() - n_kept);
+    vertices.extend_from_slice(points);
+    vertices.extend_from_slice(&tri.mesh.coords[n_kept..]);
+    drop(tri);
     let mut out = Conformed {
-        triangles: tri.mesh.real_triangles().collect(),
-        vertices: tri.mesh.coords,
-        constraint_edge_segment: edges.iter().map(|&(_, s)| input_of(s)).collect(),
+        triangles,
+        vertices,
+        constraint_edge_segment: edges.iter().map(|&(_, s)| s).collect(),
         constraint_edges: edges.into_iter().map(|(e, _)| e).collect(),
         added_vertex_segment,
         n_input: points.len(),

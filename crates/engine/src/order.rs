@@ -8,24 +8,25 @@
 //! the triangulation of cocircular points) is the same on every run.
 
 /// Hilbert index of (x, y) in [0, 2^order)² (order <= 31).
-pub fn hilbert_index(mut x: u32, mut y: u32, order: u32) -> u64 {
+///
+/// The curve is walked from the top bit down with its orientation as two flags (swap the
+/// axes, complement the bits): every sub-quadrant's frame is one of those four, so there is
+/// no need to transform the remaining bits of x and y, and the loop body has no branches
+/// worth mispredicting. Same curve as the textbook "rotate the quadrant" formulation.
+pub fn hilbert_index(x: u32, y: u32, order: u32) -> u64 {
     let mut d: u64 = 0;
-    let mut s: u32 = 1 << (order - 1);
-    while s > 0 {
-        let rx = u32::from(x & s > 0);
-        let ry = u32::from(y & s > 0);
-        d += (s as u64) * (s as u64) * ((3 * rx) ^ ry) as u64;
-        // Rotate the quadrant so the curve stays continuous.
-        if ry == 0 {
-            if rx == 1 {
-                // Reflect: only the bits below s are read from here on, so a full
-                // complement reflects them within the current quadrant.
-                x = !x;
-                y = !y;
-            }
-            std::mem::swap(&mut x, &mut y);
-        }
-        s >>= 1;
+    let (mut swap, mut flip) = (0u32, 0u32);
+    for level in (0..order).rev() {
+        let (bx, by) = ((x >> level) & 1, (y >> level) & 1);
+        // The bits in the current quadrant's own frame.
+        let rx = (bx ^ ((bx ^ by) & swap)) ^ flip;
+        let ry = (by ^ ((bx ^ by) & swap)) ^ flip;
+        d = (d << 2) | u64::from((3 * rx) ^ ry);
+        // The lower-left and lower-right quadrants are traversed transposed, the
+        // lower-right one also reflected.
+        let turn = ry ^ 1;
+        swap ^= turn;
+        flip ^= turn & rx;
     }
     d
 }
@@ -71,15 +72,21 @@ impl XorShift {
 const FIRST_ROUND: usize = 64;
 
 /// The BRIO order of `ids` (a permutation of them).
+///
+/// The Hilbert keys are computed once, over the bounding box of all `ids`, while reading
+/// the points in the order given: computed per round after the shuffle, every key read a
+/// point at a random address, which cost more than the sorting (a cache miss per point at
+/// 1e6). Keys then travel with their ids through the shuffle.
 pub fn brio_order(points: &[[f64; 2]], ids: &[u32]) -> Vec<u32> {
-    let mut order: Vec<u32> = ids.to_vec();
+    let keys = hilbert_keys(points, ids);
+    let mut keyed: Vec<(u64, u32)> = keys.into_iter().zip(ids.iter().copied()).collect();
     let mut rng = XorShift(0x9E37_79B9_7F4A_7C15);
-    for i in (1..order.len()).rev() {
+    for i in (1..keyed.len()).rev() {
         let j = (rng.next() % (i as u64 + 1)) as usize;
-        order.swap(i, j);
+        keyed.swap(i, j);
     }
     // Rounds end at n, n/2, n/4, ... so each round is as large as all before it.
-    let mut ends = vec![order.len()];
+    let mut ends = vec![keyed.len()];
     while *ends.last().unwrap() > FIRST_ROUND {
         let last = *ends.last().unwrap();
         ends.push(last / 2);
@@ -87,18 +94,9 @@ pub fn brio_order(points: &[[f64; 2]], ids: &[u32]) -> Vec<u32> {
     ends.push(0);
     ends.reverse();
     for w in ends.windows(2) {
-        sort_along_hilbert(points, &mut order[w[0]..w[1]]);
+        keyed[w[0]..w[1]].sort_unstable();
     }
-    order
-}
-
-fn sort_along_hilbert(points: &[[f64; 2]], round: &mut [u32]) {
-    let keys = hilbert_keys(points, round);
-    let mut keyed: Vec<(u64, u32)> = keys.into_iter().zip(round.iter().copied()).collect();
-    keyed.sort_unstable();
-    for (slot, (_, id)) in round.iter_mut().zip(keyed) {
-        *slot = id;
-    }
+    keyed.into_iter().map(|(_, id)| id).collect()
 }
 
 #[cfg(test)]
@@ -119,6 +117,38 @@ mod test {
             let dx = w[0].0.abs_diff(w[1].0);
             let dy = w[0].1.abs_diff(w[1].1);
             assert_eq!(dx + dy, 1, "{:?} -> {:?}", w[0], w[1]);
+        }
+    }
+
+    /// The textbook formulation: transform the remaining bits at every level.
+    fn hilbert_reference(mut x: u32, mut y: u32, order: u32) -> u64 {
+        let mut d: u64 = 0;
+        let mut s: u32 = 1 << (order - 1);
+        while s > 0 {
+            let rx = u32::from(x & s > 0);
+            let ry = u32::from(y & s > 0);
+            d += (s as u64) * (s as u64) * ((3 * rx) ^ ry) as u64;
+            if ry == 0 {
+                if rx == 1 {
+                    x = !x;
+                    y = !y;
+                }
+                std::mem::swap(&mut x, &mut y);
+            }
+            s >>= 1;
+        }
+        d
+    }
+
+    #[test]
+    fn hilbert_matches_the_reference() {
+        let mut s = 12345u64;
+        for _ in 0..10_000 {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let (x, y) = ((s as u32) & 0xffff, ((s >> 32) as u32) & 0xffff);
+            assert_eq!(hilbert_index(x, y, 16), hilbert_reference(x, y, 16));
         }
     }
 

@@ -18,17 +18,32 @@ impl Triangulation {
     /// Points not listed stay in `coords` but out of the mesh.
     pub fn new(coords: Vec<[f64; 2]>, ids: &[u32]) -> Result<Self, Error> {
         let order = brio_order(&coords, ids);
+        Self::build(coords, &order)
+    }
+
+    /// Triangulates all of `coords` (pairwise distinct), inserting them in the order given.
+    ///
+    /// For callers that have put the points in insertion order themselves (the pipeline
+    /// stores them in BRIO order): vertex ids then follow the Hilbert curve, so the
+    /// coordinates a walk or a flip reads sit next to each other in memory, and so do the
+    /// neighbours that refinement's rotations visit.
+    pub fn in_given_order(coords: Vec<[f64; 2]>) -> Result<Self, Error> {
+        let order: Vec<u32> = (0..coords.len() as u32).collect();
+        Self::build(coords, &order)
+    }
+
+    fn build(coords: Vec<[f64; 2]>, order: &[u32]) -> Result<Self, Error> {
         let mut mesh = Mesh::with_capacity(coords.len());
         mesh.vertex_edge = vec![EMPTY; coords.len()];
         mesh.coords = coords;
-        let seed = first_triangle(&mesh.coords, &order)?;
+        let seed = first_triangle(&mesh.coords, order)?;
         build_seed(&mut mesh, seed);
         mesh.bulk_loading = true;
         let mut tri = Triangulation {
             mesh,
             inserter: Inserter::default(),
         };
-        for &v in &order {
+        for &v in order {
             if !seed.contains(&v) {
                 tri.insert_vertex(v);
             }
