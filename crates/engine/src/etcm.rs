@@ -232,9 +232,14 @@ impl<'t> Refiner<'t> {
         // At a small-angle apex ETCM's cuts land at different distances on each segment
         // and chase each other towards the apex (measured: 3× the points of bisection on
         // 0.1° fans, in geometric runs 256, 192, 160, 144, 136, ... towards a neighbour's
-        // cut). Shell bisection keeps every segment's cuts on the same circles, so there
-        // ETCM hands over to it; even its overlap step breaks the alignment.
-        if self.segment_apex[segment as usize] != EMPTY {
+        // cut). Shell bisection keeps every segment's cuts on the same circles, so pieces
+        // that end at the apex are handed over to it; even ETCM's overlap step breaks the
+        // alignment there. Pieces away from the apex keep ETCM's reach, with their cuts
+        // snapped to the same shells (`snap_coordinate`): handing whole segments over cost
+        // 3-20x the points on the test suite's fans and 8 % more on clustered survey
+        // tracks, where consecutive segments along a track meet at small angles.
+        let apex = self.segment_apex[segment as usize];
+        if apex == a || apex == b {
             return self.cut_midpoint(piece, head);
         }
         let (pa, pb) = (self.point(a), self.point(b));
