@@ -668,29 +668,48 @@ fn small_angle_apexes(mesh: &Mesh, segments: &[[u32; 2]]) -> FastSet<u32> {
 }
 
 /// How the piece from `a` towards `b` leaves `a`.
+///
+/// Rotating around `a`, the second corner of one triangle is the first corner of the next,
+/// so each neighbour's side of the line a→b is computed once and carried over (this walk
+/// runs twice per piece and was the hottest loop of refinement).
 fn start_of(mesh: &Mesh, a: u32, b: u32) -> Start {
     let (pa, pb) = (mesh.point(a), mesh.point(b));
     let toward = sub(pb, pa);
+    // Side of a→b of vertex x (ghosts have none).
+    let side = |x: u32| {
+        if x == GHOST {
+            f64::NAN
+        } else {
+            orient2d(pa, mesh.point(x), pb)
+        }
+    };
+    let mut carried: Option<(u32, f64)> = None;
     for e in mesh.outgoing(a) {
         let x = mesh.dest(e);
         if x == b {
             return Start::Edge;
         }
         if x == GHOST {
+            carried = None;
             continue;
         }
+        let ox = match carried {
+            Some((v, o)) if v == x => o,
+            _ => side(x),
+        };
         // Test x before skipping ghosts: along a straight stretch of the hull, the edge
         // to the next collinear vertex leaves `a` inside a ghost triangle.
-        let px = mesh.point(x);
-        let ox = orient2d(pa, px, pb);
-        if ox == 0.0 && dot(sub(px, pa), toward) > 0.0 {
+        if ox == 0.0 && dot(sub(mesh.point(x), pa), toward) > 0.0 {
             return Start::Through(x);
         }
         let y = mesh.dest(next_halfedge(e));
         if y == GHOST {
+            carried = None;
             continue;
         }
-        if ox > 0.0 && orient2d(pa, mesh.point(y), pb) < 0.0 {
+        let oy = side(y);
+        carried = Some((y, oy));
+        if ox > 0.0 && oy < 0.0 {
             return Start::Crossing(e / 3);
         }
     }
