@@ -3,10 +3,10 @@
 
 use crate::error::Error;
 use crate::etcm::{split_units, BudgetExceeded, Method, RefineStats, Refiner, Units};
-use crate::input::{check_input, duplicate_of};
+use crate::input::check_input;
 use crate::mesh::EMPTY;
 use crate::noding::node_segments;
-use crate::order::brio_order;
+use crate::order::{dedupe_and_order, PointOrder};
 use crate::triangulate::Triangulation;
 
 #[derive(Debug, Clone)]
@@ -91,16 +91,14 @@ pub fn conforming_delaunay(
 ) -> Result<Conformed, Error> {
     let mut clock = Clock::start();
     check_input(points, segments)?;
-    let dup = duplicate_of(points);
-    let kept: Vec<u32> = (0..points.len() as u32)
-        .filter(|&i| dup[i as usize] == i)
-        .collect();
     // The mesh numbers its vertices in insertion (BRIO) order, not input order: ids then
     // follow the Hilbert curve, so the coordinates and triangles that a walk, a flip or a
     // rotation around a vertex touches are close in memory. With input order every such
     // access is a cache miss at 1e6 points. `order[v]` is the input row of mesh vertex v.
-    let order = brio_order(points, &kept);
-    drop(kept);
+    let PointOrder {
+        duplicate_of: dup,
+        order,
+    } = dedupe_and_order(points);
     let n_kept = order.len();
     let mut internal = vec![EMPTY; points.len()];
     for (v, &i) in order.iter().enumerate() {

@@ -1,60 +1,155 @@
 //! Insertion order: biased randomised insertion order (BRIO) with Hilbert order inside
-//! each round (Amenta, Choi & Rote 2003).
+//! each round (Amenta, Choi & Rote 2003), and duplicate detection on the same sort.
 //!
 //! Random order alone keeps the expected work linear but makes every walk long and every
 //! memory access a cache miss; Hilbert order alone makes walks short but can build long
 //! skinny intermediate triangulations. Rounds of doubling size, each sorted along the
-//! Hilbert curve, give both. The shuffle uses a fixed seed, so the order (and therefore
-//! the triangulation of cocircular points) is the same on every run.
+//! Hilbert curve, give both. The shuffle that picks the rounds uses a fixed seed, so the
+//! order (and therefore the triangulation of cocircular points) is the same on every run.
+//!
+//! All points are sorted along the curve once (a stable radix sort on 32-bit keys), and the
+//! rounds are then picked out of that sorted list in one stable counting pass, so each round
+//! comes out sorted without a sort of its own. Equal points have equal keys, so the same
+//! sorted list finds exact duplicates (comparison sorts of the million keys were 17 % of all
+//! instructions of a 1e6-point run).
 
-/// Hilbert index of (x, y) in [0, 2^order)² (order <= 31).
+/// Hilbert index of (x, y) in [0, 2^order)² (order <= 32).
 ///
-/// The curve is walked from the top bit down with its orientation as two flags (swap the
-/// axes, complement the bits): every sub-quadrant's frame is one of those four, so there is
-/// no need to transform the remaining bits of x and y, and the loop body has no branches
-/// worth mispredicting. Same curve as the textbook "rotate the quadrant" formulation.
+/// The curve is walked from the top with its orientation as two flags (swap the axes,
+/// complement the bits): every sub-quadrant's frame is one of those four states. A table
+/// maps a state and four bits of x and of y to the next four digits and the next state, so
+/// 16 levels take four look-ups. An `order` that is not a multiple of 4 is padded with
+/// leading zero bits, which gives the same curve up to a transposition.
 pub fn hilbert_index(x: u32, y: u32, order: u32) -> u64 {
+    let chunks = order.div_ceil(4);
     let mut d: u64 = 0;
-    let (mut swap, mut flip) = (0u32, 0u32);
-    for level in (0..order).rev() {
-        let (bx, by) = ((x >> level) & 1, (y >> level) & 1);
-        // The bits in the current quadrant's own frame.
-        let rx = (bx ^ ((bx ^ by) & swap)) ^ flip;
-        let ry = (by ^ ((bx ^ by) & swap)) ^ flip;
-        d = (d << 2) | u64::from((3 * rx) ^ ry);
-        // The lower-left and lower-right quadrants are traversed transposed, the
-        // lower-right one also reflected.
-        let turn = ry ^ 1;
-        swap ^= turn;
-        flip ^= turn & rx;
+    let mut state = 0usize;
+    for chunk in (0..chunks).rev() {
+        let shift = 4 * chunk;
+        let (xn, yn) = ((x >> shift) & 15, (y >> shift) & 15);
+        let entry = HILBERT_TABLE[(state << 8) | ((xn as usize) << 4) | yn as usize];
+        d = (d << 8) | u64::from(entry & 0xff);
+        state = (entry >> 8) as usize;
     }
     d
 }
 
+/// One level of the curve: the digit of the quadrant (bx, by) in the frame (swap, flip),
+/// and the frame of that quadrant. The lower-left and lower-right quadrants are traversed
+/// transposed, the lower-right one also reflected.
+const fn hilbert_step(bx: u32, by: u32, swap: u32, flip: u32) -> (u32, u32, u32) {
+    let rx = (bx ^ ((bx ^ by) & swap)) ^ flip;
+    let ry = (by ^ ((bx ^ by) & swap)) ^ flip;
+    let turn = ry ^ 1;
+    ((3 * rx) ^ ry, swap ^ turn, flip ^ (turn & rx))
+}
+
+/// `HILBERT_TABLE[state << 8 | x nibble << 4 | y nibble]` = four digits | next state << 8,
+/// with state = swap | flip << 1.
+const fn hilbert_table() -> [u16; 1024] {
+    let mut table = [0u16; 1024];
+    let mut index = 0;
+    while index < 1024 {
+        let (mut swap, mut flip) = ((index >> 8) as u32 & 1, (index >> 9) as u32 & 1);
+        let (xn, yn) = (((index >> 4) & 15) as u32, (index & 15) as u32);
+        let mut digits = 0u32;
+        let mut level = 4;
+        while level > 0 {
+            level -= 1;
+            let (digit, s, f) = hilbert_step((xn >> level) & 1, (yn >> level) & 1, swap, flip);
+            digits = (digits << 2) | digit;
+            swap = s;
+            flip = f;
+        }
+        table[index] = (digits | ((swap | (flip << 1)) << 8)) as u16;
+        index += 1;
+    }
+    table
+}
+
+static HILBERT_TABLE: [u16; 1024] = hilbert_table();
+
 const HILBERT_ORDER: u32 = 16;
+
+/// Maps points of the bounding box of `ids` to the 2^16 × 2^16 Hilbert grid.
+struct HilbertFrame {
+    lo: [f64; 2],
+    scale: f64,
+}
+
+impl HilbertFrame {
+    fn around(points: &[[f64; 2]], ids: impl Iterator<Item = u32>) -> Self {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for i in ids {
+            let p = points[i as usize];
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let cells = ((1u32 << HILBERT_ORDER) - 1) as f64;
+        let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(f64::MIN_POSITIVE);
+        HilbertFrame {
+            lo,
+            scale: cells / span,
+        }
+    }
+
+    #[inline]
+    fn key(&self, p: [f64; 2]) -> u32 {
+        let gx = ((p[0] - self.lo[0]) * self.scale) as u32;
+        let gy = ((p[1] - self.lo[1]) * self.scale) as u32;
+        hilbert_index(gx, gy, HILBERT_ORDER) as u32
+    }
+}
 
 /// Hilbert keys of `points` on a 2^16 grid over their bounding box.
 pub fn hilbert_keys(points: &[[f64; 2]], ids: &[u32]) -> Vec<u64> {
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for &i in ids {
-        let p = points[i as usize];
-        for k in 0..2 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    let cells = ((1u32 << HILBERT_ORDER) - 1) as f64;
-    let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(f64::MIN_POSITIVE);
-    let scale = cells / span;
+    let frame = HilbertFrame::around(points, ids.iter().copied());
     ids.iter()
-        .map(|&i| {
-            let p = points[i as usize];
-            let gx = ((p[0] - lo[0]) * scale) as u32;
-            let gy = ((p[1] - lo[1]) * scale) as u32;
-            hilbert_index(gx, gy, HILBERT_ORDER)
-        })
+        .map(|&i| u64::from(frame.key(points[i as usize])))
         .collect()
 }
+
+/// Sorts `items` by their upper 32 bits, stably (least significant digit radix sort).
+fn radix_sort_by_high_half(items: &mut Vec<u64>) {
+    let mut scratch = vec![0u64; items.len()];
+    for pass in 0..4 {
+        let shift = 32 + 8 * pass;
+        let mut starts = [0usize; 256];
+        for &x in items.iter() {
+            starts[((x >> shift) & 255) as usize] += 1;
+        }
+        if starts.contains(&items.len()) {
+            continue; // every item has the same digit here
+        }
+        let mut sum = 0;
+        for slot in starts.iter_mut() {
+            let count = *slot;
+            *slot = sum;
+            sum += count;
+        }
+        for &x in items.iter() {
+            let digit = ((x >> shift) & 255) as usize;
+            scratch[starts[digit]] = x;
+            starts[digit] += 1;
+        }
+        std::mem::swap(items, &mut scratch);
+    }
+}
+
+/// `(key << 32) | id` for `ids`, sorted by key; equal keys keep the order of `ids`.
+fn sorted_along_hilbert(points: &[[f64; 2]], ids: impl Iterator<Item = u32> + Clone) -> Vec<u64> {
+    let frame = HilbertFrame::around(points, ids.clone());
+    let mut items: Vec<u64> = ids
+        .map(|i| (u64::from(frame.key(points[i as usize])) << 32) | u64::from(i))
+        .collect();
+    radix_sort_by_high_half(&mut items);
+    items
+}
+
+/// Smallest round; below this a round is not worth sorting.
+const FIRST_ROUND: usize = 64;
 
 /// Deterministic xorshift generator: the shuffle must be the same on every run.
 struct XorShift(u64);
@@ -68,35 +163,114 @@ impl XorShift {
     }
 }
 
-/// Smallest round; below this a round is not worth sorting.
-const FIRST_ROUND: usize = 64;
-
-/// The BRIO order of `ids` (a permutation of them).
-///
-/// The Hilbert keys are computed once, over the bounding box of all `ids`, while reading
-/// the points in the order given: computed per round after the shuffle, every key read a
-/// point at a random address, which cost more than the sorting (a cache miss per point at
-/// 1e6). Keys then travel with their ids through the shuffle.
-pub fn brio_order(points: &[[f64; 2]], ids: &[u32]) -> Vec<u32> {
-    let keys = hilbert_keys(points, ids);
-    let mut keyed: Vec<(u64, u32)> = keys.into_iter().zip(ids.iter().copied()).collect();
+/// BRIO round of each of `ids`, indexed by id (`id_bound` > every id): shuffle `ids` with
+/// the fixed seed, then rounds end at positions n/2^k, ..., n/4, n/2, n, so each round is as
+/// large as all before it. Returns the rounds and their number.
+fn rounds_of(ids: &[u32], id_bound: usize) -> (Vec<u8>, usize) {
+    let mut shuffled = ids.to_vec();
     let mut rng = XorShift(0x9E37_79B9_7F4A_7C15);
-    for i in (1..keyed.len()).rev() {
+    for i in (1..shuffled.len()).rev() {
         let j = (rng.next() % (i as u64 + 1)) as usize;
-        keyed.swap(i, j);
+        shuffled.swap(i, j);
     }
-    // Rounds end at n, n/2, n/4, ... so each round is as large as all before it.
-    let mut ends = vec![keyed.len()];
+    let mut ends = vec![shuffled.len()];
     while *ends.last().unwrap() > FIRST_ROUND {
         let last = *ends.last().unwrap();
         ends.push(last / 2);
     }
     ends.push(0);
     ends.reverse();
-    for w in ends.windows(2) {
-        keyed[w[0]..w[1]].sort_unstable();
+    let mut round = vec![0u8; id_bound];
+    for (r, w) in ends.windows(2).enumerate() {
+        for &id in &shuffled[w[0]..w[1]] {
+            round[id as usize] = r as u8;
+        }
     }
-    keyed.into_iter().map(|(_, id)| id).collect()
+    (round, ends.len() - 1)
+}
+
+/// The ids of a Hilbert-sorted list of `(key << 32) | id`, round by round (see
+/// `rounds_of`), each round in the list's order: one stable counting pass instead of a
+/// sort per round.
+fn brio_rounds(sorted: &[u64], round: &[u8], n_rounds: usize) -> Vec<u32> {
+    let round_of = |item: u64| round[item as u32 as usize] as usize;
+    let mut starts = vec![0usize; n_rounds + 1];
+    for &item in sorted {
+        starts[round_of(item) + 1] += 1;
+    }
+    for r in 1..starts.len() {
+        starts[r] += starts[r - 1];
+    }
+    let mut order = vec![0u32; sorted.len()];
+    for &item in sorted {
+        let r = round_of(item);
+        order[starts[r]] = item as u32;
+        starts[r] += 1;
+    }
+    order
+}
+
+/// The BRIO order of `ids` (a permutation of them).
+pub fn brio_order(points: &[[f64; 2]], ids: &[u32]) -> Vec<u32> {
+    let sorted = sorted_along_hilbert(points, ids.iter().copied());
+    let bound = ids.iter().max().map_or(0, |&m| m as usize + 1);
+    let (round, n_rounds) = rounds_of(ids, bound);
+    brio_rounds(&sorted, &round, n_rounds)
+}
+
+/// Exact duplicates and insertion order of all `points`, from one sort.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PointOrder {
+    /// For each point, itself if it is the first occurrence of its position, otherwise the
+    /// index of that first occurrence (as `input::duplicate_of`).
+    pub duplicate_of: Vec<u32>,
+    /// The first occurrences in BRIO order.
+    pub order: Vec<u32>,
+}
+
+/// Runs of equal keys longer than this are checked by sorting instead of pairwise.
+const PAIRWISE_RUN: usize = 16;
+
+/// Duplicates and BRIO order of `points` (all finite).
+pub fn dedupe_and_order(points: &[[f64; 2]]) -> PointOrder {
+    let n = points.len() as u32;
+    let mut sorted = sorted_along_hilbert(points, 0..n);
+    let mut duplicate_of: Vec<u32> = (0..n).collect();
+    // Equal positions have equal keys; within a run of equal keys the ids ascend (the sort
+    // is stable), so the first equal point met is the first occurrence.
+    let mut start = 0;
+    while start < sorted.len() {
+        let key = sorted[start] >> 32;
+        let mut end = start + 1;
+        while end < sorted.len() && sorted[end] >> 32 == key {
+            end += 1;
+        }
+        let run = &sorted[start..end];
+        if run.len() > PAIRWISE_RUN {
+            let local: Vec<[f64; 2]> = run.iter().map(|&x| points[x as u32 as usize]).collect();
+            for (k, &rep) in crate::input::duplicate_of(&local).iter().enumerate() {
+                duplicate_of[run[k] as u32 as usize] = run[rep as usize] as u32;
+            }
+        } else {
+            for (k, &x) in run.iter().enumerate().skip(1) {
+                let p = points[x as u32 as usize];
+                // -0.0 == 0.0, as for `input::duplicate_of`.
+                if let Some(&first) = run[..k].iter().find(|&&y| points[y as u32 as usize] == p) {
+                    duplicate_of[x as u32 as usize] = duplicate_of[first as u32 as usize];
+                }
+            }
+        }
+        start = end;
+    }
+    sorted.retain(|&x| duplicate_of[x as u32 as usize] == x as u32);
+    let kept: Vec<u32> = (0..n).filter(|&i| duplicate_of[i as usize] == i).collect();
+    let (round, n_rounds) = rounds_of(&kept, points.len());
+    drop(kept);
+    let order = brio_rounds(&sorted, &round, n_rounds);
+    PointOrder {
+        duplicate_of,
+        order,
+    }
 }
 
 #[cfg(test)]
@@ -150,6 +324,52 @@ mod test {
             let (x, y) = ((s as u32) & 0xffff, ((s >> 32) as u32) & 0xffff);
             assert_eq!(hilbert_index(x, y, 16), hilbert_reference(x, y, 16));
         }
+    }
+
+    #[test]
+    fn radix_sort_is_stable_by_key() {
+        let mut items: Vec<u64> = (0..5000u64)
+            .map(|i| (((i * 7919) % 97) << 32) | i)
+            .collect();
+        let mut expected = items.clone();
+        expected.sort_by_key(|&x| (x >> 32, x & 0xffff_ffff));
+        radix_sort_by_high_half(&mut items);
+        assert_eq!(items, expected);
+    }
+
+    #[test]
+    fn dedupe_agrees_with_the_sorting_reference() {
+        // Many exact repeats (and -0.0), plus one long run of one position.
+        let mut pts: Vec<[f64; 2]> = (0..3000)
+            .map(|i| [((i * 37) % 11) as f64 * 0.5, ((i * 53) % 7) as f64 - 3.0])
+            .collect();
+        pts.extend((0..100).map(|_| [-0.0, 0.0]));
+        pts.push([0.0, -0.0]);
+        pts.extend((0..50).map(|i| [1e-9 * i as f64, 2.0]));
+        let got = dedupe_and_order(&pts);
+        assert_eq!(got.duplicate_of, crate::input::duplicate_of(&pts));
+        let mut kept = got.order.clone();
+        kept.sort_unstable();
+        let expected: Vec<u32> = (0..pts.len() as u32)
+            .filter(|&i| got.duplicate_of[i as usize] == i)
+            .collect();
+        assert_eq!(kept, expected);
+    }
+
+    #[test]
+    fn brio_rounds_double() {
+        let pts: Vec<[f64; 2]> = (0..100_000)
+            .map(|i| [(i % 317) as f64, (i / 317) as f64])
+            .collect();
+        let ids: Vec<u32> = (0..pts.len() as u32).collect();
+        let order = brio_order(&pts, &ids);
+        // Each round is sorted along the curve, so the keys only drop between rounds (12
+        // rounds: 48, 49, 97, ..., 25 000, 50 000 points), and the last holds half the points.
+        let keys = hilbert_keys(&pts, &order);
+        let drops: Vec<usize> = (1..keys.len()).filter(|&k| keys[k] < keys[k - 1]).collect();
+        assert!(drops.len() <= 11, "{} drops", drops.len());
+        let last = keys.len() - drops.last().copied().unwrap_or(0);
+        assert_eq!(last, 50_000);
     }
 
     #[test]
