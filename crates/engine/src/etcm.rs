@@ -510,12 +510,22 @@ pub struct Units {
 pub fn split_units(mesh: &Mesh, segments: &[[u32; 2]]) -> Units {
     let mut units: Vec<([u32; 2], u32)> = Vec::with_capacity(segments.len());
     let mut on_vertices = 0;
-    for (s, &[a, b]) in segments.iter().enumerate() {
+    // Walk the segments in order of their lower vertex id, not in input order: mesh ids
+    // follow the Hilbert curve (see `conform.rs`), so consecutive walks then touch nearby
+    // memory. In input order every walk began with cache misses, and at 1e6 points this
+    // loop took 40x its time at 1e5. The units are sorted below, so the order is invisible.
+    let mut by_start: Vec<u32> = (0..segments.len() as u32).collect();
+    by_start.sort_unstable_by_key(|&s| {
+        let [a, b] = segments[s as usize];
+        a.min(b)
+    });
+    for s in by_start {
+        let [a, b] = segments[s as usize];
         let mut from = a;
         let inner = vertices_on_segment(mesh, a, b);
         on_vertices += inner.len();
         for x in inner.into_iter().chain([b]) {
-            units.push(([from.min(x), from.max(x)], s as u32));
+            units.push(([from.min(x), from.max(x)], s));
             from = x;
         }
     }
