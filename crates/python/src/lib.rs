@@ -47,10 +47,12 @@ fn parse_method(name: &str) -> PyResult<Method> {
 }
 
 fn to_array2<const K: usize, T: Copy, U: numpy::Element + From<T>>(data: &[[T; K]]) -> Array2<U> {
-    let flat: Vec<U> = data
-        .iter()
-        .flat_map(|r| r.iter().map(|&x| U::from(x)))
-        .collect();
+    // Sized up front: collecting a flat_map cannot know its length, and growing a 56 MB
+    // triangle array by doubling copied it several times (~50 ms at 1e6 points).
+    let mut flat: Vec<U> = Vec::with_capacity(data.len() * K);
+    for row in data {
+        flat.extend(row.iter().map(|&x| U::from(x)));
+    }
     Array2::from_shape_vec((data.len(), K), flat).expect("shape matches")
 }
 
