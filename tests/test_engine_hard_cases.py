@@ -389,12 +389,14 @@ def test_fan(method: str, angle: float) -> None:
         assert chain[0] == 0 and chain[-1] == 1 + k
 
 
+# ETCM cuts the pieces away from the apex with its own reach, on the apex's shells: measured
+# 65, 40, 40 points at 1, 0.1, 0.01 degrees against bisection's 188, 563, 814.
 @pytest.mark.parametrize("angle", FAN_ANGLES)
-def test_fan_etcm_not_worse_than_bisect(angle: float) -> None:
+def test_fan_etcm_fewer_than_bisect(angle: float) -> None:
     pts, segs = support.fan(angle)
     e = triangulate(pts, segs, "etcm", max_steiner=BIG_BUDGET)
     b = triangulate(pts, segs, "bisect", max_steiner=BIG_BUDGET)
-    assert e.n_steiner <= b.n_steiner, (e.n_steiner, b.n_steiner)
+    assert e.n_steiner < b.n_steiner, (e.n_steiner, b.n_steiner)
 
 
 # --- parallel breaklines ----------------------------------------------------------------

@@ -157,10 +157,11 @@ fn parallel_lines(gap: f64) -> (Vec<[f64; 2]>, Vec<[i64; 2]>) {
     (points, vec![[0, 1], [2, 3]])
 }
 
-/// At a small-angle apex ETCM hands over to shell bisection (see `etcm.rs`), so on a pure
-/// fan it may tie with bisection but must never need more.
+/// At a small-angle apex ETCM hands the pieces that end at the apex to shell bisection and
+/// cuts the rest with its own reach on the same shells (see `etcm.rs`), so on a fan it needs
+/// fewer points than bisection (measured: 113, 101, 95 against 133, 286, 918).
 #[test]
-fn fans_at_small_angles_conform_with_no_more_points_than_bisection() {
+fn fans_at_small_angles_conform_with_fewer_points_than_bisection() {
     for degrees in [1.0, 0.1, 0.01] {
         let (points, segments) = fan(8, degrees);
         let etcm = run(&points, &segments, Method::Etcm);
@@ -168,7 +169,7 @@ fn fans_at_small_angles_conform_with_no_more_points_than_bisection() {
         assert_valid(&points, &segments, &etcm);
         assert_valid(&points, &segments, &bisect);
         assert!(
-            etcm.n_steiner() <= bisect.n_steiner(),
+            etcm.n_steiner() < bisect.n_steiner(),
             "fan {degrees}°: etcm {} vs bisect {}",
             etcm.n_steiner(),
             bisect.n_steiner()
