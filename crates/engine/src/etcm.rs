@@ -649,29 +649,40 @@ fn power_of_two_below(x: f64) -> f64 {
 const APEX_ANGLE: f64 = 5.0 * std::f64::consts::PI / 180.0;
 
 /// Vertices where two of `segments` meet at less than `APEX_ANGLE`.
+///
+/// Only vertices that end two or more segments can qualify, so those are found first with a
+/// degree count; their segment directions are then sorted by vertex and angle. (A map from
+/// vertex to a vector of angles cost a heap allocation per vertex: 0.1 s at 1e6 points.)
 fn small_angle_apexes(mesh: &Mesh, segments: &[[u32; 2]]) -> FastSet<u32> {
-    let mut directions: FastMap<u32, Vec<f64>> = FastMap::default();
+    let mut degree = vec![0u8; mesh.coords.len()];
+    for &[a, b] in segments {
+        for v in [a, b] {
+            degree[v as usize] = degree[v as usize].saturating_add(1);
+        }
+    }
+    let mut directions: Vec<(u32, f64)> = Vec::new();
     for &[a, b] in segments {
         let (pa, pb) = (mesh.point(a), mesh.point(b));
-        directions
-            .entry(a)
-            .or_default()
-            .push((pb[1] - pa[1]).atan2(pb[0] - pa[0]));
-        directions
-            .entry(b)
-            .or_default()
-            .push((pa[1] - pb[1]).atan2(pa[0] - pb[0]));
-    }
-    let mut apexes = FastSet::default();
-    for (v, mut angles) in directions {
-        if angles.len() < 2 {
-            continue;
+        if degree[a as usize] >= 2 {
+            directions.push((a, (pb[1] - pa[1]).atan2(pb[0] - pa[0])));
         }
-        angles.sort_unstable_by(f64::total_cmp);
-        let wrap = angles[0] + 2.0 * std::f64::consts::PI - angles[angles.len() - 1];
-        let min_gap = angles.windows(2).map(|w| w[1] - w[0]).fold(wrap, f64::min);
-        if min_gap < APEX_ANGLE {
-            apexes.insert(v);
+        if degree[b as usize] >= 2 {
+            directions.push((b, (pa[1] - pb[1]).atan2(pa[0] - pb[0])));
+        }
+    }
+    drop(degree);
+    directions.sort_unstable_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)));
+    let mut apexes = FastSet::default();
+    for run in directions.chunk_by(|x, y| x.0 == y.0) {
+        let angles = run.iter().map(|&(_, angle)| angle);
+        let wrap = run[0].1 + 2.0 * std::f64::consts::PI - run[run.len() - 1].1;
+        let min_gap = angles
+            .clone()
+            .zip(angles.skip(1))
+            .map(|(x, y)| y - x)
+            .fold(wrap, f64::min);
+        if run.len() >= 2 && min_gap < APEX_ANGLE {
+            apexes.insert(run[0].0);
         }
     }
     apexes
