@@ -784,3 +784,42 @@ fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
     let d = sub(a, b);
     dot(d, d).sqrt()
 }
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    #[test]
+    fn small_angle_apexes_are_the_vertices_with_a_narrow_gap() {
+        // Vertex 0: segments at 0° and 3° (an apex). Vertex 4: at 0° and 90° (not one).
+        // Vertex 7: one segment only. Vertex 9: 179° and 182°, 3° apart across atan2's ±180°
+        // cut (an apex through the wrap-around gap).
+        let deg = |d: f64| [d.to_radians().cos(), d.to_radians().sin()];
+        let o = [50.0, 50.0];
+        let at = |c: [f64; 2], d: f64| [c[0] + 10.0 * deg(d)[0], c[1] + 10.0 * deg(d)[1]];
+        let p = [0.0, 0.0];
+        let q = [100.0, 0.0];
+        let coords = vec![
+            p,
+            at(p, 0.0),
+            at(p, 3.0),
+            [0.0, 100.0],
+            o,
+            at(o, 0.0),
+            at(o, 90.0),
+            [100.0, 100.0],
+            [90.0, 90.0],
+            q,
+            at(q, 179.0),
+            at(q, 182.0),
+        ];
+        let ids: Vec<u32> = (0..coords.len() as u32).collect();
+        let tri = Triangulation::new(coords, &ids).unwrap();
+        let segments = [[0, 1], [0, 2], [4, 5], [4, 6], [7, 8], [9, 10], [9, 11]];
+        let mut apexes: Vec<u32> = small_angle_apexes(&tri.mesh, &segments)
+            .into_iter()
+            .collect();
+        apexes.sort_unstable();
+        assert_eq!(apexes, vec![0, 9]);
+    }
+}
