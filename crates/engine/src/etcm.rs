@@ -510,15 +510,25 @@ pub struct Units {
 pub fn split_units(mesh: &Mesh, segments: &[[u32; 2]]) -> Units {
     let mut units: Vec<([u32; 2], u32)> = Vec::with_capacity(segments.len());
     let mut on_vertices = 0;
-    // Walk the segments in order of their lower vertex id, not in input order: mesh ids
-    // follow the Hilbert curve (see `conform.rs`), so consecutive walks then touch nearby
-    // memory. In input order every walk began with cache misses, and at 1e6 points this
-    // loop took 40x its time at 1e5. The units are sorted below, so the order is invisible.
-    let mut by_start: Vec<u32> = (0..segments.len() as u32).collect();
-    by_start.sort_unstable_by_key(|&s| {
-        let [a, b] = segments[s as usize];
-        a.min(b)
-    });
+    // Walk the segments along the Hilbert curve of their midpoints, not in input order, so
+    // consecutive walks touch nearby memory (mesh ids follow the curve too, see
+    // `conform.rs`). In input order every walk began with cache misses and at 1e6 points
+    // this loop took 40x its time at 1e5; ordered by lower vertex id it still swept the
+    // domain once per BRIO round (noding stage at 1e6, best of 6: 0.136 -> 0.102 s). The
+    // units are sorted below, so the order is invisible in the result.
+    let mids: Vec<[f64; 2]> = segments
+        .iter()
+        .map(|&[a, b]| scale(add(mesh.point(a), mesh.point(b)), 0.5))
+        .collect();
+    let ids: Vec<u32> = (0..segments.len() as u32).collect();
+    let mut by_place: Vec<u64> = hilbert_keys(&mids, &ids)
+        .into_iter()
+        .zip(ids)
+        .map(|(key, s)| (key << 32) | u64::from(s))
+        .collect();
+    drop(mids);
+    by_place.sort_unstable();
+    let by_start = by_place.into_iter().map(|keyed| keyed as u32);
     for s in by_start {
         let [a, b] = segments[s as usize];
         let mut from = a;
