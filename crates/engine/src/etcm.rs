@@ -232,9 +232,14 @@ impl<'t> Refiner<'t> {
         // At a small-angle apex ETCM's cuts land at different distances on each segment
         // and chase each other towards the apex (measured: 3× the points of bisection on
         // 0.1° fans, in geometric runs 256, 192, 160, 144, 136, ... towards a neighbour's
-        // cut). Shell bisection keeps every segment's cuts on the same circles, so there
-        // ETCM hands over to it; even its overlap step breaks the alignment.
-        if self.segment_apex[segment as usize] != EMPTY {
+        // cut). Shell bisection keeps every segment's cuts on the same circles, so pieces
+        // that end at the apex are handed over to it; even ETCM's overlap step breaks the
+        // alignment there. Pieces away from the apex keep ETCM's reach, with their cuts
+        // snapped to the same shells (`snap_coordinate`): handing whole segments over cost
+        // 3-20x the points on the test suite's fans and 8 % more on clustered survey
+        // tracks, where consecutive segments along a track meet at small angles.
+        let apex = self.segment_apex[segment as usize];
+        if apex == a || apex == b {
             return self.cut_midpoint(piece, head);
         }
         let (pa, pb) = (self.point(a), self.point(b));
@@ -505,12 +510,32 @@ pub struct Units {
 pub fn split_units(mesh: &Mesh, segments: &[[u32; 2]]) -> Units {
     let mut units: Vec<([u32; 2], u32)> = Vec::with_capacity(segments.len());
     let mut on_vertices = 0;
-    for (s, &[a, b]) in segments.iter().enumerate() {
+    // Walk the segments along the Hilbert curve of their midpoints, not in input order, so
+    // consecutive walks touch nearby memory (mesh ids follow the curve too, see
+    // `conform.rs`). In input order every walk began with cache misses and at 1e6 points
+    // this loop took 40x its time at 1e5; ordered by lower vertex id it still swept the
+    // domain once per BRIO round (noding stage at 1e6, best of 6: 0.136 -> 0.102 s). The
+    // units are sorted below, so the order is invisible in the result.
+    let mids: Vec<[f64; 2]> = segments
+        .iter()
+        .map(|&[a, b]| scale(add(mesh.point(a), mesh.point(b)), 0.5))
+        .collect();
+    let ids: Vec<u32> = (0..segments.len() as u32).collect();
+    let mut by_place: Vec<u64> = hilbert_keys(&mids, &ids)
+        .into_iter()
+        .zip(ids)
+        .map(|(key, s)| (key << 32) | u64::from(s))
+        .collect();
+    drop(mids);
+    by_place.sort_unstable();
+    let by_start = by_place.into_iter().map(|keyed| keyed as u32);
+    for s in by_start {
+        let [a, b] = segments[s as usize];
         let mut from = a;
         let inner = vertices_on_segment(mesh, a, b);
         on_vertices += inner.len();
         for x in inner.into_iter().chain([b]) {
-            units.push(([from.min(x), from.max(x)], s as u32));
+            units.push(([from.min(x), from.max(x)], s));
             from = x;
         }
     }
@@ -634,58 +659,88 @@ fn power_of_two_below(x: f64) -> f64 {
 const APEX_ANGLE: f64 = 5.0 * std::f64::consts::PI / 180.0;
 
 /// Vertices where two of `segments` meet at less than `APEX_ANGLE`.
+///
+/// Only vertices that end two or more segments can qualify, so those are found first with a
+/// degree count; their segment directions are then sorted by vertex and angle. (A map from
+/// vertex to a vector of angles cost a heap allocation per vertex: 0.1 s at 1e6 points.)
 fn small_angle_apexes(mesh: &Mesh, segments: &[[u32; 2]]) -> FastSet<u32> {
-    let mut directions: FastMap<u32, Vec<f64>> = FastMap::default();
+    let mut degree = vec![0u8; mesh.coords.len()];
+    for &[a, b] in segments {
+        for v in [a, b] {
+            degree[v as usize] = degree[v as usize].saturating_add(1);
+        }
+    }
+    let mut directions: Vec<(u32, f64)> = Vec::new();
     for &[a, b] in segments {
         let (pa, pb) = (mesh.point(a), mesh.point(b));
-        directions
-            .entry(a)
-            .or_default()
-            .push((pb[1] - pa[1]).atan2(pb[0] - pa[0]));
-        directions
-            .entry(b)
-            .or_default()
-            .push((pa[1] - pb[1]).atan2(pa[0] - pb[0]));
-    }
-    let mut apexes = FastSet::default();
-    for (v, mut angles) in directions {
-        if angles.len() < 2 {
-            continue;
+        if degree[a as usize] >= 2 {
+            directions.push((a, (pb[1] - pa[1]).atan2(pb[0] - pa[0])));
         }
-        angles.sort_unstable_by(f64::total_cmp);
-        let wrap = angles[0] + 2.0 * std::f64::consts::PI - angles[angles.len() - 1];
-        let min_gap = angles.windows(2).map(|w| w[1] - w[0]).fold(wrap, f64::min);
-        if min_gap < APEX_ANGLE {
-            apexes.insert(v);
+        if degree[b as usize] >= 2 {
+            directions.push((b, (pa[1] - pb[1]).atan2(pa[0] - pb[0])));
+        }
+    }
+    drop(degree);
+    directions.sort_unstable_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)));
+    let mut apexes = FastSet::default();
+    for run in directions.chunk_by(|x, y| x.0 == y.0) {
+        let angles = run.iter().map(|&(_, angle)| angle);
+        let wrap = run[0].1 + 2.0 * std::f64::consts::PI - run[run.len() - 1].1;
+        let min_gap = angles
+            .clone()
+            .zip(angles.skip(1))
+            .map(|(x, y)| y - x)
+            .fold(wrap, f64::min);
+        if run.len() >= 2 && min_gap < APEX_ANGLE {
+            apexes.insert(run[0].0);
         }
     }
     apexes
 }
 
 /// How the piece from `a` towards `b` leaves `a`.
+///
+/// Rotating around `a`, the second corner of one triangle is the first corner of the next,
+/// so each neighbour's side of the line a→b is computed once and carried over (this walk
+/// runs twice per piece and was the hottest loop of refinement).
 fn start_of(mesh: &Mesh, a: u32, b: u32) -> Start {
     let (pa, pb) = (mesh.point(a), mesh.point(b));
     let toward = sub(pb, pa);
+    // Side of a→b of vertex x (ghosts have none).
+    let side = |x: u32| {
+        if x == GHOST {
+            f64::NAN
+        } else {
+            orient2d(pa, mesh.point(x), pb)
+        }
+    };
+    let mut carried: Option<(u32, f64)> = None;
     for e in mesh.outgoing(a) {
         let x = mesh.dest(e);
         if x == b {
             return Start::Edge;
         }
         if x == GHOST {
+            carried = None;
             continue;
         }
+        let ox = match carried {
+            Some((v, o)) if v == x => o,
+            _ => side(x),
+        };
         // Test x before skipping ghosts: along a straight stretch of the hull, the edge
         // to the next collinear vertex leaves `a` inside a ghost triangle.
-        let px = mesh.point(x);
-        let ox = orient2d(pa, px, pb);
-        if ox == 0.0 && dot(sub(px, pa), toward) > 0.0 {
+        if ox == 0.0 && dot(sub(mesh.point(x), pa), toward) > 0.0 {
             return Start::Through(x);
         }
         let y = mesh.dest(next_halfedge(e));
         if y == GHOST {
+            carried = None;
             continue;
         }
-        if ox > 0.0 && orient2d(pa, mesh.point(y), pb) < 0.0 {
+        let oy = side(y);
+        carried = Some((y, oy));
+        if ox > 0.0 && oy < 0.0 {
             return Start::Crossing(e / 3);
         }
     }
@@ -738,4 +793,43 @@ fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
 fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
     let d = sub(a, b);
     dot(d, d).sqrt()
+}
+
+#[cfg(test)]
+mod test {
+    use super::*;
+
+    #[test]
+    fn small_angle_apexes_are_the_vertices_with_a_narrow_gap() {
+        // Vertex 0: segments at 0° and 3° (an apex). Vertex 4: at 0° and 90° (not one).
+        // Vertex 7: one segment only. Vertex 9: 179° and 182°, 3° apart across atan2's ±180°
+        // cut (an apex through the wrap-around gap).
+        let deg = |d: f64| [d.to_radians().cos(), d.to_radians().sin()];
+        let o = [50.0, 50.0];
+        let at = |c: [f64; 2], d: f64| [c[0] + 10.0 * deg(d)[0], c[1] + 10.0 * deg(d)[1]];
+        let p = [0.0, 0.0];
+        let q = [100.0, 0.0];
+        let coords = vec![
+            p,
+            at(p, 0.0),
+            at(p, 3.0),
+            [0.0, 100.0],
+            o,
+            at(o, 0.0),
+            at(o, 90.0),
+            [100.0, 100.0],
+            [90.0, 90.0],
+            q,
+            at(q, 179.0),
+            at(q, 182.0),
+        ];
+        let ids: Vec<u32> = (0..coords.len() as u32).collect();
+        let tri = Triangulation::new(coords, &ids).unwrap();
+        let segments = [[0, 1], [0, 2], [4, 5], [4, 6], [7, 8], [9, 10], [9, 11]];
+        let mut apexes: Vec<u32> = small_angle_apexes(&tri.mesh, &segments)
+            .into_iter()
+            .collect();
+        apexes.sort_unstable();
+        assert_eq!(apexes, vec![0, 9]);
+    }
 }
