@@ -8,7 +8,7 @@ a 10 km square with a ``depth`` field, plus 2-D breaklines (random short polylin
 crossing, so noding has work), EPSG:32618. Then runs ``tin-refine build SOUNDINGS
 --breaklines ... -o OUT.gpkg --report R.json`` in a fresh process per run and prints the
 stage timings, soundings per second end to end, and the peak memory of the build process
-(``ru_maxrss`` of the child). Writes ``pipeline_benchmark.md`` and ``.json`` to ``--out``.
+(``ru_maxrss`` of the build process itself). Writes ``pipeline_benchmark.md`` and ``.json`` to ``--out``.
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import shutil
 import subprocess
 import sys
@@ -85,6 +84,15 @@ def make_survey(path: Path, n_soundings: int, n_breaklines: int, seed: int = 7) 
     )
 
 
+_CHILD = (
+    "import resource, sys\n"
+    "from tin_refine.cli import main\n"
+    "code = main(sys.argv[1:])\n"
+    "print('PEAK_RSS_KIB=%d' % resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\n"
+    "sys.exit(code)\n"
+)
+
+
 def run_build(survey: Path, out_dir: Path, cli: list[str]) -> dict:
     out = out_dir / "tin.gpkg"
     report = out_dir / "report.json"
@@ -103,17 +111,16 @@ def run_build(survey: Path, out_dir: Path, cli: list[str]) -> dict:
         str(report),
         "-q",
     ]
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     started = time.perf_counter()
     proc = subprocess.run(argv, capture_output=True, text=True, check=False)
     wall = time.perf_counter() - started
     if proc.returncode != 0:
         raise SystemExit(f"build failed: {proc.stderr.strip()}")
-    peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    peak_kib = float(proc.stderr.rsplit("PEAK_RSS_KIB=", 1)[1].split()[0])
     rep = json.loads(report.read_text())
     return {
         "wall_s": wall,
-        "peak_rss_mb": peak_kib / 1024.0 if peak_kib > before else float("nan"),
+        "peak_rss_mb": peak_kib / 1024.0,
         "output_mb": out.stat().st_size / 1e6,
         "report": rep,
     }
@@ -134,7 +141,8 @@ def main() -> None:
         t = time.perf_counter()
         make_survey(survey, args.soundings, args.breaklines)
         print(f"made {survey.name} in {time.perf_counter() - t:.1f} s", file=sys.stderr)
-    cli = [sys.executable, "-P", "-m", "tin_refine"]
+    # The build runs in a fresh interpreter that reports its own peak resident memory.
+    cli = [sys.executable, "-P", "-c", _CHILD]
     out_dir = Path(tempfile.mkdtemp(prefix="tin-bench-", dir=WORK))
     runs = []
     try:
