@@ -248,6 +248,7 @@ def test_harbour_layers_crs_fields_and_sign(harbour):
     edge_layer = vector(paths["OUTPUT_EDGES"])
     for layer in (tri_layer, ver_layer, edge_layer):
         assert layer.crs().authid() == "EPSG:32618"
+
     def fields(layer):
         return [f.name() for f in layer.fields() if f.name() != "fid"]
 
@@ -498,6 +499,7 @@ def test_geographic_chart_goes_to_utm_like_the_cli(run, tmp_path):
         # QGIS's PROJ and pyproj's may differ in the last bits: compare to a micrometre.
         ours, _ = read_points(vector(tmp_path / "v.gpkg"))
         theirs, _ = read_points(vector(f"{out}|layername=vertices"))
+
         def rounded(xyz):
             return sorted(map(tuple, np.round(xyz, 6).tolist()))
 
@@ -838,3 +840,573 @@ def test_triangle_attributes_are_the_gpkg_writers():
     gpkg = pytest.importorskip("tin_refine.io.gpkg")
     assert gpkg.triangle_attributes is attributes.triangle_attributes
     assert gpkg.triangle_corners is attributes.triangle_corners
+
+
+# --- TIN to DEM and Contours / depth areas, on the TIN the plugin built ----------------------
+
+GRID_CELL = 5.0
+DEM_BANDS = ("elevation", "uncertainty", "flag")
+
+
+def gpkg_table(path: Path, table: str) -> str:
+    """A Processing destination that adds ``table`` to the GeoPackage ``path``."""
+    return f"ogr:dbname='{path}' table=\"{table}\" (geom)"
+
+
+@pytest.fixture(scope="module")
+def harbour_tin(qgis_app, tmp_path_factory):
+    """The harbour built by the plugin into one GeoPackage (layers ``triangles`` and
+    ``vertices``, as ``tin-refine build`` writes, so the CLI can read it too), with the
+    build's own DEM at GRID_CELL."""
+    import processing
+
+    out = tmp_path_factory.mktemp("plugin_products")
+    tin = out / "tin.gpkg"
+    results = processing.run(
+        "tin_refine:buildtin",
+        harbour_parameters(
+            OUTPUT_TRIANGLES=gpkg_table(tin, "triangles"),
+            OUTPUT_VERTICES=gpkg_table(tin, "vertices"),
+            OUTPUT_DEM=str(out / "build_dem.tif"),
+            CELL_SIZE=GRID_CELL,
+        ),
+    )
+    return tin, out, results
+
+
+def tin_inputs(tin: Path, vertices: bool = True) -> dict:
+    parameters = {"INPUT": uri("triangles", tin)}
+    if vertices:
+        parameters["VERTICES"] = uri("vertices", tin)
+    return parameters
+
+
+def read_dem(path: Path) -> dict:
+    """Everything the checks compare, read back with QGIS's GDAL."""
+    from osgeo import gdal
+
+    ds = gdal.Open(str(path))
+    assert ds is not None, path
+    bands = [ds.GetRasterBand(k) for k in range(1, ds.RasterCount + 1)]
+    return {
+        "count": ds.RasterCount,
+        "size": (ds.RasterXSize, ds.RasterYSize),
+        "geotransform": ds.GetGeoTransform(),
+        "epsg": ds.GetSpatialRef().GetAuthorityCode(None) if ds.GetSpatialRef() else None,
+        "metadata": ds.GetMetadata(),
+        "structure": ds.GetMetadata("IMAGE_STRUCTURE"),
+        "nodata": [b.GetNoDataValue() for b in bands],
+        "types": [gdal.GetDataTypeName(b.DataType) for b in bands],
+        "blocks": [b.GetBlockSize() for b in bands],
+        "names": [b.GetDescription() for b in bands],
+        "units": [b.GetUnitType() for b in bands],
+        "arrays": [b.ReadAsArray() for b in bands],
+    }
+
+
+def assert_same_cells(ours: dict, theirs: dict) -> None:
+    for a, b in zip(ours["arrays"], theirs["arrays"]):
+        assert a.dtype == b.dtype == np.float32
+        np.testing.assert_array_equal(a.view(np.uint32), b.view(np.uint32))  # bit for bit
+
+
+@needs_qgis
+def test_product_algorithms_and_parameters(qgis_app):
+    from qgis.core import QgsApplication
+    from tin_refine_qgis import tin_to_dem_algorithm as tda
+
+    from tin_refine.products import grid
+
+    registry = QgsApplication.processingRegistry()
+    dem = registry.algorithmById("tin_refine:tintodem")
+    contours = registry.algorithmById("tin_refine:contours")
+    assert dem.displayName() == "TIN to DEM" and contours.displayName() == "Contours / depth areas"
+    assert {p.name() for p in dem.parameterDefinitions()} >= {
+        "INPUT", "VERTICES", "CELL_SIZE", "EXTENT", "TEMPLATE", "S44_ORDER", "OUTPUT_DEM",
+    }  # fmt: skip
+    assert {p.name() for p in contours.parameterDefinitions()} >= {
+        "INPUT", "LEVELS", "INTERVAL", "BASE", "SAFETY_DEPTH", "OUTPUT_CONTOURS",
+        "OUTPUT_DEPTH_AREAS",
+    }  # fmt: skip
+    build = registry.algorithmById("tin_refine:buildtin")
+    assert {"OUTPUT_DEM", "CELL_SIZE"} <= {p.name() for p in build.parameterDefinitions()}
+    assert tda.S44_ORDERS == tuple(grid.S44_ORDERS)
+    assert tda.S44_ORDERS[tda.DEFAULT_ORDER] == grid.UncertaintyModel().order
+    assert dem.canExecute()[0] and contours.canExecute()[0]
+
+
+@needs_qgis
+def test_tin_to_dem_geotiff(harbour_tin):
+    import processing
+
+    tin, out, build = harbour_tin
+    path = out / "dem.tif"
+    results = processing.run(
+        "tin_refine:tintodem", {**tin_inputs(tin), "CELL_SIZE": GRID_CELL, "OUTPUT_DEM": str(path)}
+    )
+    assert results["OUTPUT_DEM"] == str(path)
+    dem = read_dem(path)
+    assert dem["count"] == 3 and dem["types"] == ["Float32"] * 3
+    assert dem["epsg"] == "32618"
+    x0, cell, _, y_top, _, neg = dem["geotransform"]
+    assert (cell, neg) == (GRID_CELL, -GRID_CELL)
+    assert x0 % GRID_CELL == 0 and y_top % GRID_CELL == 0  # the TIN's extent, snapped
+    assert dem["size"] == (results["NX"], results["NY"])
+    assert all(np.isnan(v) for v in dem["nodata"])
+    assert dem["names"] == list(DEM_BANDS) and dem["units"] == ["metre", "metre", ""]
+    assert dem["blocks"] == [[256, 256]] * 3
+    assert dem["structure"]["COMPRESSION"] == "DEFLATE"
+    meta = dem["metadata"]
+    assert meta["Z_POSITIVE"] == "up" and meta["VERTICAL_UNITS"] == "metre"
+    assert meta["AREA_OR_POINT"] == "Area" and "VERTICAL_DATUM" in meta
+    assert "S-44 order 1a" in meta["UNCERTAINTY"]
+    elevation, uncertainty, flag = dem["arrays"]
+    valid = ~np.isnan(elevation)
+    assert valid.sum() == results["VALID_CELLS"] > 0
+    assert (np.isnan(uncertainty) == ~valid).all() and (np.isnan(flag) == ~valid).all()
+    assert set(np.unique(flag[valid])) == {1.0, 2.0}
+    assert (flag == 1).sum() == results["MEASURED_ADJACENT_CELLS"]
+    assert -12.5 < np.nanmin(elevation) and np.nanmax(elevation) <= 0.0  # the harbour's water
+    # the build's own DEM (OUTPUT_DEM + CELL_SIZE of tin_refine:buildtin) is this one
+    assert build["OUTPUT_DEM"] == str(out / "build_dem.tif")
+    built = read_dem(out / "build_dem.tif")
+    assert built["geotransform"] == dem["geotransform"] and built["metadata"] == meta
+    assert_same_cells(built, dem)
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []  # no temporaries
+
+
+@needs_qgis
+@needs_cli
+def test_tin_to_dem_equals_cli_grid(harbour_tin, tmp_path):
+    import processing
+
+    tin, _, _ = harbour_tin
+    mine = tmp_path / "plugin.tif"
+    processing.run(
+        "tin_refine:tintodem",
+        {**tin_inputs(tin), "CELL_SIZE": GRID_CELL, "S44_ORDER": 0, "OUTPUT_DEM": str(mine)},
+    )
+    theirs = tmp_path / "cli.tif"
+    proc = run_cli(
+        ["grid", str(tin), "--cell", str(GRID_CELL), "--s44-order", "exclusive",
+         "-o", str(theirs), "-q"]
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    ours, cli = read_dem(mine), read_dem(theirs)
+    for key in ("count", "size", "geotransform", "epsg", "metadata", "nodata", "types", "blocks",
+                "names", "units"):  # fmt: skip
+        if key == "nodata":
+            assert all(np.isnan(ours[key])) and all(np.isnan(cli[key]))
+        else:
+            assert ours[key] == cli[key], key
+    assert ours["structure"] == cli["structure"]
+    assert_same_cells(ours, cli)
+
+
+@needs_qgis
+def test_tin_to_dem_without_vertices_extent_and_template(harbour_tin, tmp_path):
+    import processing
+    from qgis.core import QgsProcessingFeedback
+
+    tin, out, _ = harbour_tin
+    full = read_dem(out / "build_dem.tif")
+
+    class Infos(QgsProcessingFeedback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.infos: list[str] = []
+
+        def pushInfo(self, info: str) -> None:
+            self.infos.append(info)
+            super().pushInfo(info)
+
+    feedback = Infos()
+    bare = tmp_path / "bare.tif"
+    processing.run(
+        "tin_refine:tintodem",
+        {**tin_inputs(tin, vertices=False), "CELL_SIZE": GRID_CELL, "OUTPUT_DEM": str(bare)},
+        feedback=feedback,
+    )
+    assert any("no vertex counts as a sounding" in i for i in feedback.infos)
+    dem = read_dem(bare)
+    # the surface is the same; without sources no cell is measured-adjacent
+    np.testing.assert_array_equal(dem["arrays"][0], full["arrays"][0])
+    flag = dem["arrays"][2]
+    assert set(np.unique(flag[~np.isnan(flag)])) == {2.0}
+    np.testing.assert_array_equal(np.isnan(dem["arrays"][1]), np.isnan(full["arrays"][1]))
+
+    # an extent: the grid starts at its corner, the cells are the full grid's
+    x0, _, _, y_top, _, _ = full["geotransform"]
+    extent = f"{x0 + 100},{x0 + 400},{y_top - 300},{y_top - 50} [EPSG:32618]"
+    part = tmp_path / "part.tif"
+    processing.run(
+        "tin_refine:tintodem",
+        {**tin_inputs(tin), "CELL_SIZE": GRID_CELL, "EXTENT": extent, "OUTPUT_DEM": str(part)},
+    )
+    sub = read_dem(part)
+    assert sub["geotransform"] == (x0 + 100, GRID_CELL, 0.0, y_top - 50, 0.0, -GRID_CELL)
+    assert sub["size"] == (60, 50)
+    for a, b in zip(sub["arrays"], full["arrays"]):
+        np.testing.assert_array_equal(a, b[10:60, 20:80])
+
+    # a template: its geometry, the same cells
+    again = tmp_path / "again.tif"
+    processing.run(
+        "tin_refine:tintodem",
+        {**tin_inputs(tin), "TEMPLATE": str(part), "OUTPUT_DEM": str(again)},
+    )
+    templated = read_dem(again)
+    assert templated["geotransform"] == sub["geotransform"] and templated["size"] == sub["size"]
+    assert_same_cells(templated, sub)
+
+
+def geometry_area_sum(layer) -> float:
+    return float(sum(f.geometry().area() for f in layer.getFeatures()))
+
+
+@needs_qgis
+def test_contours_and_depth_areas(harbour_tin, tmp_path):
+    import processing
+
+    tin, _, _ = harbour_tin
+    lines_path, areas_path = tmp_path / "contours.gpkg", tmp_path / "areas.gpkg"
+    results = processing.run(
+        "tin_refine:contours",
+        {
+            **tin_inputs(tin, vertices=False),
+            "LEVELS": "2, 5,10",
+            "SAFETY_DEPTH": 4.0,
+            "OUTPUT_CONTOURS": str(lines_path),
+            "OUTPUT_DEPTH_AREAS": str(areas_path),
+        },
+    )
+    lines, areas = vector(lines_path), vector(areas_path)
+    from qgis.core import QgsWkbTypes
+
+    assert lines.crs().authid() == areas.crs().authid() == "EPSG:32618"
+    assert QgsWkbTypes.flatType(lines.wkbType()) == QgsWkbTypes.LineString
+    assert QgsWkbTypes.flatType(areas.wkbType()) == QgsWkbTypes.Polygon
+
+    def names(layer):
+        return [f.name() for f in layer.fields() if f.name() != "fid"]
+
+    assert names(lines) == ["VALDCO", "safety", "closed"]
+    assert names(areas) == ["DRVAL1", "DRVAL2"]
+    valdco = [f["VALDCO"] for f in lines.getFeatures()]
+    assert set(valdco) == {2.0, 5.0, 10.0} and len(valdco) == results["CONTOUR_LINES"]
+    assert results["SAFETY_CONTOUR"] == 5.0
+    assert {f["VALDCO"] for f in lines.getFeatures() if f["safety"]} == {5.0}
+    for f in lines.getFeatures():
+        line = f.geometry().asPolyline()
+        assert (line[0] == line[-1]) == bool(f["closed"])
+    assert areas.featureCount() == results["DEPTH_AREAS"] > 0
+    bands = {(f["DRVAL1"], f["DRVAL2"]) for f in areas.getFeatures()}
+    assert {(2.0, 5.0), (5.0, 10.0)} <= bands
+    assert all(a < b for a, b in bands)
+    # the depth areas tile the TIN
+    tin_area = geometry_area_sum(vector(uri("triangles", tin)))
+    assert geometry_area_sum(areas) == pytest.approx(tin_area, rel=1e-9)
+
+
+@needs_qgis
+@needs_cli
+def test_contours_equal_cli(harbour_tin, tmp_path):
+    import processing
+
+    tin, _, _ = harbour_tin
+    lines_path, areas_path = tmp_path / "contours.gpkg", tmp_path / "areas.gpkg"
+    results = processing.run(
+        "tin_refine:contours",
+        {
+            **tin_inputs(tin, vertices=False),
+            "INTERVAL": 2.0,
+            "BASE": 1.0,
+            "SAFETY_DEPTH": 6.0,
+            "OUTPUT_CONTOURS": str(lines_path),
+            "OUTPUT_DEPTH_AREAS": str(areas_path),
+        },
+    )
+    cli = tmp_path / "cli.gpkg"
+    proc = run_cli(
+        ["contours", str(tin), "--interval", "2", "--base", "1", "--safety-depth", "6",
+         "-o", str(cli), "-q"]
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+
+    def rows(layer, *fields):
+        return sorted(tuple(f[name] for name in fields) for f in layer.getFeatures())
+
+    ours, theirs = vector(lines_path), vector(f"{cli}|layername=contours")
+    assert ours.featureCount() == theirs.featureCount() == results["CONTOUR_LINES"] > 0
+    assert rows(ours, "VALDCO", "safety", "closed") == rows(theirs, "VALDCO", "safety", "closed")
+    ours_a, theirs_a = vector(areas_path), vector(f"{cli}|layername=depth_areas")
+    assert ours_a.featureCount() == theirs_a.featureCount()
+    assert rows(ours_a, "DRVAL1", "DRVAL2") == rows(theirs_a, "DRVAL1", "DRVAL2")
+    tin_area = geometry_area_sum(vector(uri("triangles", tin)))
+    assert geometry_area_sum(ours_a) == pytest.approx(tin_area, rel=1e-9)
+    assert geometry_area_sum(ours_a) == pytest.approx(geometry_area_sum(theirs_a), rel=1e-12)
+
+
+@needs_qgis
+def test_products_import_nothing_that_bundles_gdal(harbour_tin, tmp_path, monkeypatch):
+    """Gridding, the GeoTIFF and the contours use numpy, the core and QGIS's own GDAL: no
+    rasterio, pyogrio, shapely, pyproj, h5py or fiona is even tried."""
+    import importlib.abc
+
+    import processing
+
+    banned = ("rasterio", "pyogrio", "shapely", "pyproj", "h5py", "fiona")
+    tried: list[str] = []
+
+    class Refuse(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path=None, target=None):
+            if name.split(".")[0] in banned:
+                tried.append(name)
+                raise ImportError(f"{name} must not be imported inside QGIS")
+
+    for name in [m for m in sys.modules if m.split(".")[0] in banned]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setattr(sys, "meta_path", [Refuse(), *sys.meta_path])
+    tin, _, _ = harbour_tin
+    processing.run(
+        "tin_refine:tintodem",
+        {**tin_inputs(tin), "CELL_SIZE": 20.0, "OUTPUT_DEM": str(tmp_path / "d.tif")},
+    )
+    processing.run(
+        "tin_refine:contours",
+        {
+            **tin_inputs(tin, vertices=False),
+            "LEVELS": "5",
+            "OUTPUT_CONTOURS": "TEMPORARY_OUTPUT",
+            "OUTPUT_DEPTH_AREAS": "TEMPORARY_OUTPUT",
+        },
+    )
+    assert tried == []
+
+
+def product_error(algorithm: str, parameters: dict, tmp_path: Path, *expected: str) -> str:
+    """The algorithm fails with one line containing ``expected`` and leaves ``tmp_path``
+    empty."""
+    import processing
+    from qgis.core import QgsProcessingException
+
+    with pytest.raises(QgsProcessingException) as caught:
+        processing.run(f"tin_refine:{algorithm}", parameters)
+    message = str(caught.value)
+    assert len(message.strip().splitlines()) == 1, message
+    assert "Traceback" not in message
+    for text in expected:
+        assert text in message, message
+    assert [p.name for p in tmp_path.iterdir()] == []
+    return message
+
+
+@needs_qgis
+def test_products_bad_input_one_line_and_no_output(harbour_tin, tmp_path):
+    from qgis.core import QgsCoordinateReferenceSystem
+
+    tin, _, _ = harbour_tin
+    out = tmp_path / "out"
+    out.mkdir()
+    dem_out = {"OUTPUT_DEM": str(out / "dem.tif")}
+    contour_out = {
+        "OUTPUT_CONTOURS": str(out / "c.gpkg"),
+        "OUTPUT_DEPTH_AREAS": str(out / "a.gpkg"),
+        "LEVELS": "5",
+    }
+    crs = "?crs=EPSG:32618"
+    triangle = (
+        "PolygonZ ((370000 4250000 -1, 370010 4250000 -2, 370000 4250010 -3, 370000 4250000 -1))"
+    )
+    empty = memory_layer("PolygonZ" + crs, "empty")
+    nocrs = memory_layer("PolygonZ", "nocrs", [(triangle, [])])
+    nocrs.setCrs(QgsCoordinateReferenceSystem())
+    lines = memory_layer("LineStringZ" + crs, "lines", [("LineStringZ (0 0 1, 1 1 2)", [])])
+    square = memory_layer(
+        "PolygonZ" + crs,
+        "square",
+        [(triangle, []),
+         ("PolygonZ ((0 0 -1, 10 0 -1, 10 10 -1, 0 10 -1, 0 0 -1))", [])],
+    )  # fmt: skip
+    flat = memory_layer("Polygon" + crs, "flat", [("Polygon ((0 0, 10 0, 0 10, 0 0))", [])])
+    good = {"CELL_SIZE": GRID_CELL, **dem_out}
+    for algorithm, extra in (("tintodem", good), ("contours", contour_out)):
+        product_error(algorithm, {"INPUT": empty, **extra}, out, "empty: layer is empty")
+        assert product_error(algorithm, {"INPUT": nocrs, **extra}, out).startswith("nocrs: no CRS")
+        product_error(
+            algorithm, {"INPUT": lines, **extra}, out,
+            "lines: geometry is LineString", "not a TIN layer",
+        )  # fmt: skip
+        product_error(
+            algorithm, {"INPUT": square, **extra}, out,
+            "square: feature 2: a polygon of 4 corners is not a triangle; not a TIN layer",
+        )  # fmt: skip
+        product_error(
+            algorithm,
+            {"INPUT": flat, **extra},
+            out,
+            "flat: feature 1: polygon without Z; not a TIN layer",
+        )
+    tri = tin_inputs(tin)
+    for cell in (0.0, -5.0):
+        product_error(
+            "tintodem", {**tri, "CELL_SIZE": cell, **dem_out}, out,
+            f"CELL_SIZE must be a positive number, got {cell!r}",
+        )  # fmt: skip
+    product_error("tintodem", {**tri, **dem_out}, out, "CELL_SIZE is needed")
+    product_error(
+        "tintodem", {**tri, "CELL_SIZE": 1e-4, **dem_out}, out, "too large", "use a larger cell"
+    )
+    product_error(
+        "tintodem", {**tri, "CELL_SIZE": 5.0, "OUTPUT_DEM": str(out / "dem.png")}, out,
+        "written as GeoTIFF",
+    )  # fmt: skip
+    product_error(
+        "tintodem", {**tri, "CELL_SIZE": 5.0, "OUTPUT_DEM": str(tin)}, out,
+        "is an input; refusing to overwrite it",
+    )  # fmt: skip
+    product_error(
+        "tintodem", {**tri, "VERTICES": uri("soundings"), **good}, out,
+        "harbour.gpkg:soundings: no field 'source'",
+    )  # fmt: skip
+    stray = memory_layer(
+        "PointZ" + crs, "stray", [("PointZ (370000 4250000 -1)", ["sounding"])],
+        "&field=source:string",
+    )  # fmt: skip
+    product_error(
+        "tintodem", {**tri, "VERTICES": stray, **good}, out,
+        "triangle corner", "is no vertex of stray",
+    )  # fmt: skip
+    both = {**contour_out, "INTERVAL": 2.0}
+    product_error("contours", {**tri, **both}, out, "give either LEVELS or INTERVAL")
+    product_error(
+        "contours", {**tri, **contour_out, "LEVELS": "5,x"}, out, "LEVELS: not a list of depths"
+    )
+    # buildtin's DEM: cell size and DEM go together, checked before the build
+    build_out = tmp_path / "build"
+    build_out.mkdir()
+    for extra, text in (
+        ({"OUTPUT_DEM": str(build_out / "d.tif")}, "OUTPUT_DEM needs CELL_SIZE"),
+        ({"CELL_SIZE": 5.0}, "CELL_SIZE needs OUTPUT_DEM"),
+        ({"OUTPUT_DEM": str(build_out / "d.tif"), "CELL_SIZE": 0.0}, "CELL_SIZE must be"),
+    ):
+        product_error(
+            "buildtin",
+            {**harbour_parameters(OUTPUT_TRIANGLES=str(build_out / "t.gpkg")), **extra},
+            build_out,
+            text,
+        )
+
+
+@needs_qgis
+def test_products_cancel_and_failing_writes_leave_nothing(harbour_tin, tmp_path, monkeypatch):
+    import processing
+    from qgis.core import QgsProcessingException, QgsProcessingFeedback
+    from tin_refine_qgis import dem, sinks
+
+    tin, _, _ = harbour_tin
+
+    class CancelAt(QgsProcessingFeedback):
+        def __init__(self, stage: str) -> None:
+            super().__init__()
+            self.stage = stage
+
+        def pushInfo(self, info: str) -> None:
+            super().pushInfo(info)
+            if info.startswith(self.stage):
+                self.cancel()
+
+    params = {**tin_inputs(tin), "CELL_SIZE": GRID_CELL, "OUTPUT_DEM": str(tmp_path / "d.tif")}
+    with pytest.raises(QgsProcessingException, match="cancelled before stage write"):
+        processing.run("tin_refine:tintodem", params, feedback=CancelAt("grid"))
+    contour_params = {
+        **tin_inputs(tin, vertices=False),
+        "LEVELS": "5",
+        "OUTPUT_CONTOURS": str(tmp_path / "c.gpkg"),
+        "OUTPUT_DEPTH_AREAS": str(tmp_path / "a.gpkg"),
+    }
+    with pytest.raises(QgsProcessingException, match="cancelled before stage areas"):
+        processing.run("tin_refine:contours", contour_params, feedback=CancelAt("contours"))
+    assert list(tmp_path.iterdir()) == []
+
+    real_write = dem._write
+
+    def half_written(grid, path, tags, crs_wkt):
+        real_write(grid, path, tags, crs_wkt)  # the temporary file exists, then the disk fills
+        raise OSError(f"{path}: disk full")
+
+    monkeypatch.setattr(dem, "_write", half_written)
+    with pytest.raises(QgsProcessingException, match="disk full"):
+        processing.run("tin_refine:tintodem", params)
+    assert list(tmp_path.iterdir()) == []
+    # buildtin: the DEM fails after the vector layers were written: they go too
+    with pytest.raises(QgsProcessingException, match="disk full"):
+        processing.run(
+            "tin_refine:buildtin",
+            harbour_parameters(
+                OUTPUT_TRIANGLES=str(tmp_path / "t.gpkg"),
+                OUTPUT_VERTICES=str(tmp_path / "v.gpkg"),
+                OUTPUT_DEM=str(tmp_path / "d.tif"),
+                CELL_SIZE=GRID_CELL,
+            ),
+        )
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.undo()
+
+    real = sinks.write_wkb_features
+
+    def failing(sink, wkbs, rows, fields, what, progress):
+        if what == "depth areas":
+            raise RuntimeError("could not write the depth areas layer: disk full")
+        return real(sink, wkbs, rows, fields, what, progress)
+
+    monkeypatch.setattr(sinks, "write_wkb_features", failing)
+    with pytest.raises(QgsProcessingException, match="^could not write the depth areas"):
+        processing.run("tin_refine:contours", contour_params)
+    assert list(tmp_path.iterdir()) == []
+
+
+@needs_qgis
+@needs_qgis_process
+def test_qgis_process_runs_tin_to_dem(harbour_tin, tmp_path):
+    """``qgis_process.bin run tin_refine:tintodem --json`` on the plugin's source folder."""
+    home = tmp_path / "home"
+    home.mkdir()
+    env = dict(
+        os.environ, HOME=str(home), QGIS_PLUGINPATH=str(PLUGIN_ROOT), QT_QPA_PLATFORM="offscreen"
+    )
+    # a profile of its own (start_app points QGIS_CUSTOM_CONFIG_PATH at the session's)
+    env["QGIS_CUSTOM_CONFIG_PATH"] = str(home / "profile")
+    core_site = Path(importlib.util.find_spec("tin_refine").origin).parents[1]
+    env["PYTHONPATH"] = os.pathsep.join([str(core_site), os.environ.get("PYTHONPATH", "")])
+    enabled = qgis_process(["plugins", "enable", "tin_refine_qgis"], env)
+    assert enabled.returncode == 0, enabled.stdout + enabled.stderr
+    tin, out, _ = harbour_tin
+    target = tmp_path / "dem.tif"
+    proc = qgis_process(
+        [
+            "--json", "run", "tin_refine:tintodem", "--",
+            f"INPUT={uri('triangles', tin)}", f"VERTICES={uri('vertices', tin)}",
+            f"CELL_SIZE={GRID_CELL}", f"OUTPUT_DEM={target}",
+        ],
+        env,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    answer = json.loads(proc.stdout)
+    assert answer["algorithm_details"]["id"] == "tin_refine:tintodem"
+    results = answer["results"]
+    assert results["OUTPUT_DEM"] == str(target)
+    dem = read_dem(target)
+    assert dem["size"] == (results["NX"], results["NY"])
+    assert json.loads(results["GRID"])["geotransform"] == list(dem["geotransform"])
+    assert_same_cells(dem, read_dem(out / "build_dem.tif"))
+    # bad input out of process: non-zero exit, the one-line message, no file
+    bad = tmp_path / "bad.tif"
+    proc = qgis_process(
+        ["run", "tin_refine:tintodem", "--", f"INPUT={uri('boundary')}", "CELL_SIZE=5",
+         f"OUTPUT_DEM={bad}"],
+        env,
+    )  # fmt: skip
+    assert proc.returncode != 0
+    assert "harbour.gpkg:boundary: feature 1: polygon without Z; not a TIN layer" in proc.stderr
+    assert not bad.exists()

@@ -30,6 +30,7 @@ from qgis.core import (
     QgsProcessingParameterField,
     QgsProcessingParameterMultipleLayers,
     QgsProcessingParameterNumber,
+    QgsProcessingParameterRasterDestination,
     QgsProcessingParameterString,
     QgsVectorLayer,
 )
@@ -52,7 +53,8 @@ _STAGE_SPAN = {
     "check": (70, 72),
     "z": (72, 78),
     "domain": (78, 85),
-    "write": (85, 100),
+    "grid": (85, 90),  # only with OUTPUT_DEM
+    "write": (90, 100),
 }
 _OUTPUTS = (
     ("OUTPUT_TRIANGLES", "triangles"),
@@ -81,6 +83,8 @@ class BuildTinAlgorithm(QgsProcessingAlgorithm):
     CRS = "CRS"
     VERTICAL_DATUM = "VERTICAL_DATUM"
     MAX_STEINER = "MAX_STEINER"
+    CELL_SIZE = "CELL_SIZE"
+    OUTPUT_DEM = "OUTPUT_DEM"
 
     # --- identity ---------------------------------------------------------------------------
 
@@ -120,7 +124,8 @@ class BuildTinAlgorithm(QgsProcessingAlgorithm):
             "zone unless a working CRS is given.<br><br>"
             "Outputs: triangles (depth_min, depth_max, depth_mean positive down, slope in "
             "degrees, aar, area), vertices (z positive up, depth positive down, source) and "
-            "constraint edges (kind)."
+            "constraint edges (kind); optionally a DEM (GeoTIFF of elevation, uncertainty "
+            "and flag at the given cell size, as <i>TIN to DEM</i> writes it)."
         )
         if not core.available():
             text = (
@@ -259,6 +264,22 @@ class BuildTinAlgorithm(QgsProcessingAlgorithm):
                 "OUTPUT_EDGES", tr("Constraint edges"), QgsProcessing.TypeVectorLine, optional=True
             )
         )
+        self.addParameter(
+            QgsProcessingParameterNumber(
+                self.CELL_SIZE,
+                tr("DEM cell size (CRS units; needed with a DEM)"),
+                QgsProcessingParameterNumber.Double,
+                optional=True,
+            )
+        )
+        self.addParameter(
+            QgsProcessingParameterRasterDestination(
+                self.OUTPUT_DEM,
+                tr("DEM (GeoTIFF)"),
+                optional=True,
+                createByDefault=False,
+            )
+        )
         for name, label in (
             ("SOUNDINGS_READ", "Soundings read"),
             ("SOUNDINGS_MERGED", "Soundings merged"),
@@ -284,6 +305,7 @@ class BuildTinAlgorithm(QgsProcessingAlgorithm):
         started = time.perf_counter()
         try:
             self._refuse_input_as_output(parameters, context)
+            dem_path, cell = self._dem_request(parameters, context)
             _progress(feedback, "read", 0.0)
             survey, target = self._read_survey(parameters, context)
             for note in survey.notes:
@@ -308,11 +330,31 @@ class BuildTinAlgorithm(QgsProcessingAlgorithm):
             raise QgsProcessingException(str(exc)) from None
         except (TinRefineError, ValueError, RuntimeError, OSError) as exc:
             raise QgsProcessingException(_one_line(exc)) from None
+        from . import dem
+
+        grid = after = None
+        if dem_path:
+            if feedback.isCanceled():
+                raise QgsProcessingException("cancelled before stage grid")
+            _progress(feedback, "grid", 0.0)
+            try:
+                grid = dem.grid(surface, cell)
+            except (TinRefineError, ValueError, RuntimeError) as exc:
+                raise QgsProcessingException(_one_line(exc)) from None
+            _progress(feedback, "grid", 1.0)
         if feedback.isCanceled():  # the last moment before any output exists
             raise QgsProcessingException("cancelled before stage write")
 
-        results = self._write(surface, target, parameters, context, feedback)
+        if grid is not None:
+
+            def after() -> None:
+                dem.write_geotiff(grid, dem_path)
+
+        results = self._write(surface, target, parameters, context, feedback, after)
         report = dict(surface.report)
+        if grid is not None:
+            report["grid"] = {**dem.summary(grid), "outputs": [dem_path]}
+            results[self.OUTPUT_DEM] = dem_path
         report["timings"] = {
             "read": read_seconds,
             **report.get("timings", {}),
@@ -397,6 +439,34 @@ class BuildTinAlgorithm(QgsProcessingAlgorithm):
             raise SurveyError("no soundings: the survey needs at least three soundings")
         return survey, target
 
+    def _dem_request(self, parameters, context) -> tuple[str | None, float | None]:
+        """The DEM's file and cell size, checked before the build (the CLI's rules for
+        ``--dem`` and ``--cell``)."""
+        from . import dem
+
+        has_cell = parameters.get(self.CELL_SIZE) not in (None, "")
+        path = None
+        if parameters.get(self.OUTPUT_DEM) not in (None, ""):
+            path = self.parameterAsOutputLayer(parameters, self.OUTPUT_DEM, context) or None
+        if path is None:
+            if has_cell:
+                raise QgsProcessingException("CELL_SIZE needs OUTPUT_DEM")
+            return None, None
+        if not has_cell:
+            raise QgsProcessingException("OUTPUT_DEM needs CELL_SIZE")
+        value = parameters[self.CELL_SIZE]
+        if not isinstance(value, (int, float)):
+            value = self.parameterAsString(parameters, self.CELL_SIZE, context)
+        cell = dem.check_cell(value)
+        dem.check_destination(path)
+        for name, _ in _OUTPUTS:
+            if parameters.get(name) is None:
+                continue
+            other = _destination_path(self.parameterAsOutputLayer(parameters, name, context))
+            if other and os.path.realpath(other) == os.path.realpath(path):
+                raise QgsProcessingException(f"{path}: given both as OUTPUT_DEM and as {name}")
+        return path, cell
+
     def _vector_layers(self, parameters, name, context) -> list[QgsVectorLayer]:
         layers = self.parameterAsLayerList(parameters, name, context) or []
         for layer in layers:
@@ -422,16 +492,17 @@ class BuildTinAlgorithm(QgsProcessingAlgorithm):
                 path = reader.file_path(layer) if isinstance(layer, QgsVectorLayer) else None
                 if path:
                     inputs.add(os.path.realpath(path))
-        for name, _ in _OUTPUTS:
-            if parameters.get(name) is None:
+        for name in [n for n, _ in _OUTPUTS] + [self.OUTPUT_DEM]:
+            if parameters.get(name) in (None, ""):
                 continue
             target = _destination_path(self.parameterAsOutputLayer(parameters, name, context))
             if target and os.path.realpath(target) in inputs:
                 raise QgsProcessingException(f"{target}: is an input; refusing to overwrite it")
 
-    def _write(self, surface, target, parameters, context, feedback) -> dict:
-        """Every TIN layer into its sink. A sink that fails part-way has its new file
-        removed, and so have the files written before it: no half-written output."""
+    def _write(self, surface, target, parameters, context, feedback, after=None) -> dict:
+        """Every TIN layer into its sink, then ``after()`` (the DEM, written atomically). A
+        sink that fails part-way has its new file removed, and so have the files written
+        before it (also when the DEM fails): no half-written output."""
         from . import sinks
 
         _progress(feedback, "write", 0.0)
@@ -469,7 +540,9 @@ class BuildTinAlgorithm(QgsProcessingAlgorithm):
                 finally:
                     del sink  # flush and close the file now, not at garbage collection
                 results[name] = dest
-        except (RuntimeError, OSError, QgsProcessingException) as exc:
+            if after is not None:
+                after()
+        except (RuntimeError, OSError, ValueError, QgsProcessingException) as exc:
             failure = _one_line(exc)
         else:
             return results

@@ -8,6 +8,8 @@ from qgis.PyQt.QtGui import QIcon
 
 from . import core
 from .build_tin_algorithm import BuildTinAlgorithm
+from .contours_algorithm import ContoursAlgorithm
+from .tin_to_dem_algorithm import TinToDemAlgorithm
 
 
 class TinRefineProvider(QgsProcessingProvider):
@@ -31,5 +33,13 @@ class TinRefineProvider(QgsProcessingProvider):
     def versionInfo(self) -> str:
         return core.VERSION
 
+    def supportedOutputRasterLayerExtensions(self) -> list[str]:
+        return ["tif", "tiff"]  # DEMs are GeoTIFFs written through QGIS's GDAL
+
+    def defaultRasterFileExtension(self) -> str:
+        return "tif"
+
     def loadAlgorithms(self) -> None:
         self.addAlgorithm(BuildTinAlgorithm())
+        self.addAlgorithm(TinToDemAlgorithm())
+        self.addAlgorithm(ContoursAlgorithm())

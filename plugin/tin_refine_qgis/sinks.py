@@ -117,3 +117,50 @@ def _wkb(tin: SurfaceTin, index: np.ndarray, wkb_type: int, counts: list[int]):
 
 def _names(codes: np.ndarray, names: tuple[str, ...]) -> list[str]:
     return [names[int(c)] for c in np.asarray(codes)]
+
+
+# --- contours and depth areas (tin-refine contours' layers) ---------------------------------
+
+#: (field name, QVariant type) of the contour product layers, as ``tin-refine contours``
+#: writes them (``tin_refine.products.contours.write_contours_gpkg``).
+PRODUCT_FIELDS = {
+    "contours": [("VALDCO", QVariant.Double), ("safety", QVariant.Bool), ("closed", QVariant.Bool)],
+    "depth_areas": [("DRVAL1", QVariant.Double), ("DRVAL2", QVariant.Double)],
+}
+PRODUCT_GEOMETRY_TYPES = {
+    "contours": QgsWkbTypes.LineString,
+    "depth_areas": QgsWkbTypes.Polygon,
+}
+
+
+def product_fields(layer: str) -> QgsFields:
+    fields = QgsFields()
+    for name, kind in PRODUCT_FIELDS[layer]:
+        fields.append(QgsField(name, kind))
+    return fields
+
+
+def write_wkb_features(
+    sink: QgsFeatureSink,
+    wkbs,
+    rows: list[list],
+    fields: QgsFields,
+    what: str,
+    progress: Callable[[float], None],
+) -> int:
+    """Writes one feature per WKB blob (geometries of different sizes) with its row."""
+    total = len(rows)
+    for start in range(0, total, _BATCH):
+        batch = []
+        for i in range(start, min(start + _BATCH, total)):
+            geometry = QgsGeometry()
+            geometry.fromWkb(wkbs[i])
+            feature = QgsFeature(fields)
+            feature.setGeometry(geometry)
+            feature.setAttributes(rows[i])
+            batch.append(feature)
+        if not sink.addFeatures(batch, QgsFeatureSink.FastInsert):
+            error = sink.lastError() if hasattr(sink, "lastError") else ""
+            raise RuntimeError(f"could not write the {what} layer: {error or 'sink refused'}")
+        progress(min(1.0, (start + len(batch)) / max(total, 1)))
+    return total

@@ -1,0 +1,212 @@
+"""A gridded surface (DEM) of a TIN, written as GeoTIFF through QGIS's own GDAL.
+
+Gridding is the core's ``tin_refine.products.grid.grid_surface`` (numpy and the engine's
+``grid_tin``; its only rasterio use, reading a template, is not called here: a template's
+geometry is read with QGIS's GDAL instead). The file is what the command line's
+``tin-refine grid`` writes for ``.tif`` (``tin_refine/products/rasters.py``, there with
+rasterio): three float32 bands ``elevation`` (metres, positive up), ``uncertainty``
+(metres, 95 %) and ``flag`` (1 measured-adjacent, 2 interpolated), NaN nodata in every
+band, tiled 256 x 256, DEFLATE with the floating-point predictor, ``AREA_OR_POINT=Area``
+and the same dataset tags (``Z_POSITIVE``, ``VERTICAL_DATUM``, ``VERTICAL_UNITS``, the
+uncertainty model, the flag values; ``rasters.sign_tags``, imported: that module pulls in
+rasterio, h5py and pyproj only inside its writers). Written to a temporary file beside the
+target and renamed into place, so a failure leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from tin_refine.errors import InputError, OutputError
+from tin_refine.products.grid import FLAG_MEASURED, FLAG_NODATA, Grid, UncertaintyModel
+
+#: GeoTIFF creation options of the command line's writer (``rasters.write_geotiff``).
+GTIFF_OPTIONS = (
+    "TILED=YES",
+    "BLOCKXSIZE=256",
+    "BLOCKYSIZE=256",
+    "COMPRESS=DEFLATE",
+    "PREDICTOR=3",
+    "BIGTIFF=IF_SAFER",
+)
+BAND_NAMES = ("elevation", "uncertainty", "flag")
+BAND_UNITS = ("metre", "metre", "")
+EXTENSIONS = (".tif", ".tiff")
+
+
+def check_cell(value, name: str = "CELL_SIZE") -> float:
+    """A cell size as float, or :class:`InputError` in one line (the command line's rule
+    for ``--cell``)."""
+    try:
+        cell = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if not (math.isfinite(cell) and cell > 0):
+        raise InputError(f"{name} must be a positive number, got {value!r}")
+    return cell
+
+
+def check_destination(path: str, name: str = "OUTPUT_DEM") -> None:
+    """Refuse a DEM destination this writer cannot make, before any work."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in EXTENSIONS:
+        raise OutputError(f"{path}: {name} is written as GeoTIFF; use a .tif file name")
+    if not Path(path).parent.is_dir():
+        raise OutputError(f"{path}: directory {Path(path).parent} does not exist")
+
+
+def template_geometry(layer, tin_crs) -> tuple[float, float, float, int, int]:
+    """``(x0, y_top, cell, nx, ny)`` of a north-up raster layer with square cells, read
+    with QGIS's GDAL (the rules of ``grid.template_geometry``)."""
+    from osgeo import gdal
+
+    path = layer.source()
+    gdal.PushErrorHandler("CPLQuietErrorHandler")
+    try:
+        ds = gdal.Open(path)
+        if ds is None:
+            raise InputError(f"{path}: cannot read the template raster: {gdal.GetLastErrorMsg()}")
+        t = ds.GetGeoTransform()
+        width, height = ds.RasterXSize, ds.RasterYSize
+        ds = None
+    finally:
+        gdal.PopErrorHandler()
+    if t[2] != 0 or t[4] != 0 or t[5] >= 0 or t[1] <= 0:
+        raise InputError(f"{path}: the template must be north-up (geotransform {tuple(t)})")
+    if not math.isclose(t[1], -t[5], rel_tol=1e-9):
+        raise InputError(f"{path}: the template's cells are not square ({t[1]} x {-t[5]})")
+    crs = layer.crs()
+    if crs.isValid() and tin_crs is not None and tin_crs.isValid() and crs != tin_crs:
+        raise InputError(
+            f"{path}: the template's CRS ({crs.authid() or crs.description()}) is not the "
+            f"TIN's ({tin_crs.authid() or tin_crs.description()})"
+        )
+    return float(t[0]), float(t[3]), float(t[1]), int(width), int(height)
+
+
+def grid(
+    tin,
+    cell: float | None = None,
+    bounds: tuple[float, float, float, float] | None = None,
+    template: tuple[float, float, float, int, int] | None = None,
+    order: str = "1a",
+) -> Grid:
+    """Grid ``tin`` with ``grid_surface``: by cell size (and optional bounds), or on a
+    template's geometry ``(x0, y_top, cell, nx, ny)``."""
+    from tin_refine.products.grid import grid_surface
+
+    model = UncertaintyModel(order=order)
+    if template is None:
+        return grid_surface(tin, cell, bounds=bounds, model=model)
+    x0, y_top, cell, nx, ny = template
+    # The same grid by its bounds; a cell is computed from the origin and its own index
+    # alone, so an extra column or row from rounding is cut off without changing any cell.
+    out = grid_surface(
+        tin, cell, bounds=(x0, y_top - ny * cell, x0 + nx * cell, y_top), model=model
+    )
+    if out.nx < nx or out.ny < ny:
+        raise InputError(f"the template's grid ({nx} x {ny}) could not be reproduced")
+    if (out.nx, out.ny) == (nx, ny):
+        return out
+    return dataclasses.replace(
+        out,
+        elevation=np.ascontiguousarray(out.elevation[:ny, :nx]),
+        uncertainty=np.ascontiguousarray(out.uncertainty[:ny, :nx]),
+        flag=np.ascontiguousarray(out.flag[:ny, :nx]),
+    )
+
+
+def summary(g: Grid) -> dict:
+    """The command line's grid figures (``cli/grid.grid_and_write``)."""
+    valid = g.valid
+    elevation, uncertainty = g.elevation[valid], g.uncertainty[valid]
+
+    def span(a: np.ndarray):
+        return [float(a.min()), float(a.max())] if a.size else None
+
+    return {
+        "nx": g.nx,
+        "ny": g.ny,
+        "cell": g.cell,
+        "geotransform": list(g.geotransform),
+        "crs": g.crs,
+        "vertical_datum": g.vertical_datum,
+        "cells": g.nx * g.ny,
+        "valid_cells": int(valid.sum()),
+        "measured_adjacent_cells": int((g.flag == FLAG_MEASURED).sum()),
+        "elevation_range": span(elevation),
+        "uncertainty_range": span(uncertainty),
+        "uncertainty_model": g.model.describe(),
+    }
+
+
+def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
+    """The GeoTIFF of ``g`` at ``path`` (replaced if it exists), atomically. ``crs_wkt``:
+    the CRS as WKT (default: ``g.crs`` as GDAL reads it)."""
+    from tin_refine.products.rasters import sign_tags
+
+    target = Path(path)
+    check_destination(str(target))
+    fd, name = tempfile.mkstemp(
+        prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=target.parent
+    )
+    os.close(fd)
+    tmp = Path(name)
+    tmp.unlink()  # GDAL creates the file itself
+    try:
+        _write(g, tmp, {"AREA_OR_POINT": "Area", **sign_tags(g)}, crs_wkt)
+        os.replace(tmp, target)
+    finally:
+        for leftover in (tmp, tmp.with_name(tmp.name + ".aux.xml")):
+            with contextlib.suppress(OSError):
+                leftover.unlink()
+
+
+def _write(g: Grid, path: Path, tags: dict[str, str], crs_wkt: str | None) -> None:
+    from osgeo import gdal, osr
+
+    flag = g.flag.astype(np.float32)
+    flag[g.flag == FLAG_NODATA] = np.nan
+    ds = None
+    gdal.PushErrorHandler("CPLQuietErrorHandler")
+    gdal.ErrorReset()
+    try:
+        driver = gdal.GetDriverByName("GTiff")
+        ds = driver.Create(str(path), g.nx, g.ny, 3, gdal.GDT_Float32, list(GTIFF_OPTIONS))
+        if ds is None:
+            raise OutputError(f"{path}: GDAL cannot create it: {gdal.GetLastErrorMsg()}")
+        ds.SetGeoTransform(g.geotransform)
+        wkt = crs_wkt
+        if wkt is None and g.crs:
+            srs = osr.SpatialReference()
+            if srs.SetFromUserInput(g.crs) != 0:
+                raise OutputError(f"{path}: GDAL does not know the CRS {g.crs!r}")
+            wkt = srs.ExportToWkt()
+        if wkt:
+            ds.SetProjection(wkt)
+        for key, value in tags.items():
+            ds.SetMetadataItem(key, value)
+        for k, (data, name, unit) in enumerate(
+            zip((g.elevation, g.uncertainty, flag), BAND_NAMES, BAND_UNITS), start=1
+        ):
+            band = ds.GetRasterBand(k)
+            band.SetNoDataValue(float("nan"))
+            band.SetDescription(name)
+            if unit:
+                band.SetUnitType(unit)
+            if band.WriteArray(np.ascontiguousarray(data, dtype=np.float32)) != 0:
+                raise OutputError(f"{path}: could not write band {k}: {gdal.GetLastErrorMsg()}")
+        ds.FlushCache()
+        ds = None  # close: GDAL writes the last tiles and the header now
+        if gdal.GetLastErrorType() >= gdal.CE_Failure:
+            raise OutputError(f"{path}: GDAL failed writing it: {gdal.GetLastErrorMsg()}")
+    finally:
+        ds = None
+        gdal.PopErrorHandler()
