@@ -217,11 +217,11 @@ def test_provider_and_parameters(qgis_app):
     # dialog builds without the core): they must stay the CLI's.
     assert bta.MERGE_RULES == pipeline.MERGE_RULES
     assert bta.STEINER_Z == pipeline.STEINER_Z
-    from tin_refine.io import layers as cli_layers  # numpy-only at import time
+    from tin_refine import depth_names
 
-    assert [p.pattern for p in reader.DEPTH_PATTERNS] == [
-        p.pattern for p in cli_layers._DEPTH_PATTERNS
-    ]
+    # the depth-name rule is the CLI's own module, not a copy
+    assert reader.pick_depth_field is depth_names.pick_depth_field
+    assert reader.is_depth_name is depth_names.is_depth_name
 
 
 # --- the harbour, built in QGIS -------------------------------------------------------------

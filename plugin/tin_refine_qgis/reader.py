@@ -16,7 +16,6 @@ Coordinates stay in the layer's CRS here; :mod:`.working_crs` transforms them.
 
 from __future__ import annotations
 
-import re
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -37,26 +36,9 @@ from qgis.core import (
     QgsWkbTypes,
 )
 
+from tin_refine.depth_names import is_depth_name, pick_depth_field
 from tin_refine.errors import SurveyError
 from tin_refine.survey import LINE_KINDS, Lines, Points
-
-# The command line's depth-name patterns (tin_refine/io/layers.py ``_DEPTH_PATTERNS``), best
-# first; tests/test_qgis_plugin.py checks the two lists stay equal.
-DEPTH_PATTERNS = tuple(
-    re.compile(p)
-    for p in (
-        r"depth",
-        r"depth_?m",
-        r"depth.*",
-        r".*_depth",
-        r"dpt|dep",
-        r"valsou",
-        r"valdco",
-        r"drval1",
-        r"drval2",
-        r"sounding.*|sndg|sdg",
-    )
-)
 
 
 @dataclass
@@ -163,21 +145,6 @@ def layer_input(
 
 
 # --- field rules (the command line's, tin_refine/io/layers.py) ------------------------------
-
-
-def is_depth_name(name: str) -> bool:
-    lowered = name.lower()
-    return any(p.fullmatch(lowered) for p in DEPTH_PATTERNS)
-
-
-def pick_depth_field(fields: list[str]) -> str | None:
-    """The best depth-like field (pattern order, then field order), or None."""
-    ranked = []
-    for position, name in enumerate(fields):
-        rank = next((r for r, p in enumerate(DEPTH_PATTERNS) if p.fullmatch(name.lower())), None)
-        if rank is not None:
-            ranked.append((rank, position, name))
-    return min(ranked)[2] if ranked else None
 
 
 def find_field(fields: list[str], name: str, where: str) -> str:
