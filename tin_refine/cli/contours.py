@@ -68,7 +68,6 @@ def done(args: argparse.Namespace, summary: dict[str, Any]) -> str:
 
 
 # The TIN GeoPackage is read back by the same reader as `tin-refine grid`'s.
-from ..io.read_tin import read_tin
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
