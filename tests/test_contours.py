@@ -379,7 +379,7 @@ def test_harbour_contours_read_back(harbour_tin, tmp_path):
 
 def test_harbour_interval_without_areas_by_subprocess(harbour_tin, tmp_path):
     out = tmp_path / "c.gpkg"
-    cmd = [sys.executable, "-m", "tin_refine", "contours", str(harbour_tin), "-o", str(out)]
+    cmd = [sys.executable, "-P", "-m", "tin_refine", "contours", str(harbour_tin), "-o", str(out)]
     run = subprocess.run([*cmd, "--interval", "5", "--no-areas", "--json", "-q"],
                          capture_output=True, text=True, check=False)  # fmt: skip
     assert run.returncode == 0, run.stderr
@@ -393,7 +393,7 @@ def test_harbour_interval_without_areas_by_subprocess(harbour_tin, tmp_path):
         [*cmd, "--interval", "5", "-q"], capture_output=True, text=True, check=False
     )
     assert again.returncode == 1 and "exists" in again.stderr
-    same = [sys.executable, "-m", "tin_refine", "contours", str(harbour_tin), "-o",
+    same = [sys.executable, "-P", "-m", "tin_refine", "contours", str(harbour_tin), "-o",
             str(harbour_tin), "--levels", "5", "--overwrite", "-q"]  # fmt: skip
     refused = subprocess.run(same, capture_output=True, text=True, check=False)
     assert refused.returncode == 1 and "input" in refused.stderr

@@ -228,7 +228,7 @@ def test_harbour_grid_matches_the_numpy_evaluation(harbour_tin):
 
 def cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "tin_refine", *args],
+        [sys.executable, "-P", "-m", "tin_refine", *args],
         check=False,
         capture_output=True,
         text=True,
