@@ -37,6 +37,7 @@ What :func:`check_mesh` verifies
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import defaultdict
 from collections.abc import Sequence
@@ -579,7 +580,14 @@ def check_mesh(
             continue
         dx, dy = x[q] - x[p], y[q] - y[p]
         len2 = dx * dx + dy * dy
-        chain, stuck_at, depth = _find_chain(ex, adj, p, q, dx, dy, len2, ulps)
+        # Kept input points exactly on the open segment must be vertices of its chain. The
+        # search is held to them: along a segment nearly collinear with another, the other's
+        # chain can run within tolerance of this one and offer a path past them, while this
+        # segment's own chain through them is there too.
+        on_seg = _input_points_on_segment(ex, kept_idx, p, q, dx, dy, len2)
+        chain, stuck_at, depth = _find_chain(ex, adj, p, q, dx, dy, len2, ulps, on_seg)
+        if chain is None and on_seg:
+            chain, stuck_at, depth = _find_chain(ex, adj, p, q, dx, dy, len2, ulps)
         if chain is None:
             pr.add(
                 "uncovered_segment",
@@ -593,8 +601,6 @@ def check_mesh(
             u, w = chain[k], chain[k + 1]
             on_chain.add((min(u, w), max(u, w)))
         interior_vertices.update(chain[1:-1])
-        # kept input points exactly on the open segment must be vertices of its chain
-        on_seg = _input_points_on_segment(ex, kept_idx, p, q, dx, dy, len2)
         skipped = sorted(set(on_seg) - set(chain))
         if skipped:
             pr.add(
@@ -648,22 +654,30 @@ def _find_chain(
     dy: int,
     len2: int,
     ulps: float,
+    required: Sequence[int] = (),
 ) -> tuple[list[int] | None, int, int]:
     """Depth-first search for a path p -> q along constraint edges whose vertices lie on
-    the segment (within ``ulps``) and strictly advance along it.  Returns (path or None,
-    the vertex where the deepest attempt stopped, its depth)."""
+    the segment (within ``ulps``) and strictly advance along it, visiting every vertex of
+    ``required`` (vertices on the open segment).  Returns (path or None, the vertex where
+    the deepest attempt stopped, its depth)."""
     x, y = ex.x, ex.y
 
     def t_of(w: int) -> int:
         return (x[w] - x[p]) * dx + (y[w] - y[p]) * dy
 
+    # Required vertices by position along the segment: a step may not pass the next one.
+    must = sorted((t_of(w), w) for w in required)
+    must_t = [t for t, _ in must]
+
     near: dict[int, bool] = {}
 
     def candidates(u: int, tu: int) -> list[int]:
+        k = bisect.bisect_right(must_t, tu)
+        bound, stop = must[k] if k < len(must) else (len2, q)
         out = []
         for w in adj.get(u, ()):
             tw = t_of(w)
-            if tw <= tu or tw > len2:
+            if tw <= tu or tw > bound or (tw == bound and w != stop):
                 continue
             if w != q:
                 if w not in near:

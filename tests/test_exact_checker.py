@@ -322,3 +322,20 @@ def test_input_point_exactly_on_segment_must_be_in_chain() -> None:
     rep = exact.check_mesh(verts, tris, pts, np.array([[0, 1]]), cons)
     assert rep.chains[0] == [0, 5, 6, 1]
     assert "vertex_skipped" in kinds(rep)
+
+
+def test_chain_search_keeps_to_input_points_on_the_segment() -> None:
+    # Segment 0-1 is the chain 0 -> 2 -> 1 through input point 2, exactly on it; the
+    # constraint edges 0 -> 5 -> 1 of a nearly collinear neighbour run within tolerance of
+    # it and pass 2 (5 has a smaller parameter than 2, so it is tried first). The search
+    # must find the chain through 2 and not report it skipped (only the chain search is
+    # under test: the triangles are a sketch).
+    pts = np.array([[0.0, 0.0], [4.0, 0.0], [2.0, 0.0], [2.0, 2.0], [2.0, -2.0]])
+    verts = np.vstack([pts, [[1.5, 4e-15]]])
+    tris = np.array(
+        [[0, 5, 3], [5, 2, 3], [2, 1, 3], [0, 4, 5], [5, 4, 2], [2, 4, 1]], dtype=np.int64
+    )
+    cons = np.array([[0, 5], [5, 1], [0, 2], [2, 1]])
+    rep = exact.check_mesh(verts, tris, pts, np.array([[0, 1]]), cons)
+    assert rep.chains[0] == [0, 2, 1], rep.summary()
+    assert "vertex_skipped" not in kinds(rep)

@@ -13,6 +13,20 @@ from support import assert_valid, triangulate
 
 import tin_refine
 
+# Lattice cells (i, j) of the sapidis case below, times 100/9 (row 0 of the 20 is cell (5, 0)).
+_LATTICE_100_9 = [
+    (5, 0), (0, 0), (2, 3), (0, 0), (0, 0), (0, 0), (3, 4), (4, 3), (5, 0), (0, 0),
+    (0, 0), (0, 0), (0, 0), (1, 8), (0, 0), (0, 0), (4, 5), (0, 0), (2, 3), (0, 0),
+]  # fmt: skip
+
+# Rows of the UTM case below other than (500000, 5000000) (28 rows, most of them duplicates).
+_UTM_ROWS = {
+    9: [500000.075, 5000000.000000007],
+    14: [500000.0625, 5000000.0],
+    25: [500000.05, 5000000.0],
+    26: [500000.0, 5000000.1],
+}
+
 CASES: dict[str, tuple[list[list[float]], list[list[int]]]] = {
     # Segment 0-3 crosses 2-4 one ulp before its endpoint 3 (which lies 1e-14 off 2-4):
     # the crossing vertex lands 1 ulp from input point 3.  The exact checker accepts the
@@ -75,6 +89,21 @@ CASES: dict[str, tuple[list[list[float]], list[list[int]]]] = {
             [0.008888888888888889, 0.0022222222222222222],
         ],
         [[12, 3], [6, 12], [8, 6], [7, 12], [2, 15], [0, 0], [15, 14], [1, 4], [5, 4], [0, 5]],
+    ),
+    # Random profile, sapidis (every method affected): 0-13 and 2-16 both pass through
+    # (3, 4) * 100/9 (row 6), where 6-7 ends; in floats row 6 is a few ulps off both lines.
+    # Their rounded crossing became a new vertex one ulp from row 6 and the chain of 0-13
+    # stepped back between the two (noding now snaps crossings onto input points too).
+    "crossing_one_ulp_from_third_segment_end": (
+        [[v * (100.0 / 9.0) for v in ij] for ij in _LATTICE_100_9],
+        [[0, 13], [2, 16], [6, 7]],
+    ),
+    # Random profile, etcm: 0-9 and 0-14 leave row 0 at 1e-7 rad, row 25 lies exactly on
+    # 0-14, 14-26 crosses 0-9 next to 14. The engine's chain of 0-14 is 0-25-14; the exact
+    # checker had taken a path along 0-9's vertices (within its tolerance of 0-14) past 25.
+    "utm_nearly_collinear_point_on_segment": (
+        [_UTM_ROWS.get(i, [500000.0, 5000000.0]) for i in range(28)],
+        [[0, 9], [0, 14], [14, 26]],
     ),
 }
 

@@ -45,8 +45,8 @@ pub struct NodingResult {
     pub vertex_parents: Vec<[u32; 2]>,
     /// Crossing vertices created. Splits at existing vertices (touches) are not counted.
     pub crossings: usize,
-    /// Proper crossings that rounded onto an end of one of the two pieces and were noded
-    /// there, without a new vertex.
+    /// Proper crossings that rounded onto (within a few ulps of) an input point, an end of
+    /// one of the two pieces or another one, and were noded there, without a new vertex.
     pub crossings_at_ends: usize,
     /// Input segments dropped because both ends are the same index.
     pub zero_length: usize,
@@ -296,18 +296,24 @@ fn record_contact(found: &mut Contacts, pieces: &[Piece], ends: &[Ends], i: usiz
 /// Exact position -> lowest point index there, so a rounded crossing that lands on an
 /// existing point (or on an earlier crossing vertex) reuses it.
 ///
-/// Crossing vertices are also snapped together within a few ulps: three segments through
-/// one point that no float can hold (such as (1/3, 1/3)) otherwise make two or three
-/// crossing vertices an ulp apart, and the chain along each segment then steps backwards
-/// by an ulp between them.
+/// A crossing is also snapped within a few ulps onto any vertex already there, input points
+/// included: three segments through one point that no float can hold (such as (1/3, 1/3))
+/// otherwise make two or three crossing vertices an ulp apart, or a crossing vertex an ulp
+/// from the input point where a third segment ends, and the chain along each segment then
+/// steps backwards by an ulp between them.
 struct PointIndex {
     at: FastMap<(u64, u64), u32>,
-    /// Crossing vertices by cell of side `snap`.
-    near: FastMap<(i64, i64), Vec<u32>>,
+    /// First vertex of each cell of side `snap`; the others follow through `next_in_cell`
+    /// (a list per cell without a heap allocation per vertex).
+    near: FastMap<(i64, i64), u32>,
+    next_in_cell: Vec<u32>,
     snap: f64,
+    /// Vertices below this id are input points.
+    n_input: usize,
 }
 
-/// Crossing vertices closer than this many ulps of the largest coordinate are one vertex.
+/// Crossing vertices closer than this many ulps of the largest coordinate to a vertex are
+/// that vertex.
 const SNAP_ULPS: f64 = 4.0;
 
 /// Position key; adding 0.0 folds -0.0 into 0.0, which compares equal.
@@ -325,11 +331,26 @@ impl PointIndex {
             magnitude = magnitude.max(p[0].abs()).max(p[1].abs());
         }
         let snap = SNAP_ULPS * f64::EPSILON * magnitude;
-        PointIndex {
+        let mut index = PointIndex {
             at,
-            near: FastMap::default(),
+            near: fast_map_with_capacity(points.len()),
+            next_in_cell: Vec::with_capacity(points.len()),
             snap,
+            n_input: points.len(),
+        };
+        for (i, &p) in points.iter().enumerate() {
+            index.register(i as u32, p);
         }
+        index
+    }
+
+    /// Adds vertex `v` (the next id) at `x` to its cell.
+    fn register(&mut self, v: u32, x: [f64; 2]) {
+        debug_assert_eq!(v as usize, self.next_in_cell.len());
+        let cell = self.cell(x);
+        let head = self.near.entry(cell).or_insert(UNSEEN);
+        self.next_in_cell.push(*head);
+        *head = v;
     }
 
     fn is_close(&self, p: [f64; 2], x: [f64; 2]) -> bool {
@@ -343,16 +364,20 @@ impl PointIndex {
         )
     }
 
-    /// An earlier crossing vertex within `snap` of `x` (in both axes), lowest index first.
+    /// A vertex within `snap` of `x` (in both axes), lowest index first.
     fn snapped(&self, x: [f64; 2], points: &[[f64; 2]]) -> Option<u32> {
         let (cx, cy) = self.cell(x);
-        let close = |&&v: &&u32| self.is_close(points[v as usize], x);
-        (cx - 1..=cx + 1)
-            .flat_map(|i| (cy - 1..=cy + 1).map(move |j| (i, j)))
-            .filter_map(|key| self.near.get(&key))
-            .flat_map(|list| list.iter().filter(close))
-            .min()
-            .copied()
+        let mut best: Option<u32> = None;
+        for key in (cx - 1..=cx + 1).flat_map(|i| (cy - 1..=cy + 1).map(move |j| (i, j))) {
+            let mut v = self.near.get(&key).copied().unwrap_or(UNSEEN);
+            while v != UNSEEN {
+                if self.is_close(points[v as usize], x) && best.is_none_or(|b| v < b) {
+                    best = Some(v);
+                }
+                v = self.next_in_cell[v as usize];
+            }
+        }
+        best
     }
 
     /// The vertex at `x`, appended to `out.points` if there is none yet.
@@ -365,8 +390,7 @@ impl PointIndex {
         }
         let v = out.points.len() as u32;
         self.at.insert(position_key(x), v);
-        let cell = self.cell(x);
-        self.near.entry(cell).or_default().push(v);
+        self.register(v, x);
         out.points.push(x);
         out.vertex_parents
             .push([parents[0].min(parents[1]), parents[0].max(parents[1])]);
@@ -454,7 +478,13 @@ fn split_at_crossings(
             .find(|&(_, e)| index.is_close(e, x))
             .map(|(v, _)| v);
         out.crossings_at_ends += usize::from(near_end.is_some());
-        let vertex = near_end.unwrap_or_else(|| index.vertex_at(x, [pi.parent, pj.parent], out));
+        let vertex = near_end.unwrap_or_else(|| {
+            let v = index.vertex_at(x, [pi.parent, pj.parent], out);
+            // Snapped onto an input point that ends neither piece (a third segment's end,
+            // or a lone point): noded there without a new vertex, like at an end.
+            out.crossings_at_ends += usize::from((v as usize) < index.n_input);
+            v
+        });
         for (k, piece) in [(i, pi), (j, pj)] {
             if piece.a == vertex || piece.b == vertex {
                 continue;
@@ -764,6 +794,36 @@ mod test {
         assert_eq!(r.segments.len(), 6);
         let x = r.points[6];
         assert!((x[0] - 1.0 / 3.0).abs() < 1e-15 && (x[1] - 1.0 / 3.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn crossing_next_to_a_third_segments_end_snaps_onto_that_input_point() {
+        // Regression (hypothesis, random profile): on the lattice of multiples of 100/9,
+        // 0-1 and 2-3 both pass through (3, 4) * 100/9, where 4-5 ends. In floats point 4
+        // lies a few ulps off both lines, so 0-1 and 2-3 cross properly and their crossing
+        // rounded to one ulp from point 4, which ends neither piece: it became a new vertex
+        // there, and the chain along 0-1 stepped one ulp backwards between the two.
+        let k = |i: f64, j: f64| [i * (100.0 / 9.0), j * (100.0 / 9.0)];
+        let points = [
+            k(5.0, 0.0),
+            k(1.0, 8.0),
+            k(2.0, 3.0),
+            k(4.0, 5.0),
+            k(3.0, 4.0),
+            k(4.0, 3.0),
+        ];
+        let segments = [[0, 1], [2, 3], [4, 5]];
+        let r = node_segments(&points, &segments);
+        assert_well_formed(&points, &r);
+        assert_pieces_on_parents(&r, &segments);
+        assert_eq!(r.points.len(), points.len(), "{:?}", &r.points[6..]);
+        assert_eq!(r.crossings_at_ends, 3, "{r:?}");
+        assert_eq!(r.segments, vec![[0, 4], [1, 4], [2, 4], [3, 4], [4, 5]]);
+        for seed in 1..6 {
+            let again = node_segments(&points, &permuted(&segments, seed));
+            assert_eq!(again.points, r.points, "seed {seed}");
+            assert_eq!(again.segments, r.segments, "seed {seed}");
+        }
     }
 
     #[test]

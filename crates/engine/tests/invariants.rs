@@ -249,3 +249,100 @@ fn one_segment_across_the_whole_set() {
         assert_valid(&points, &segments, &run(&points, &segments, method));
     }
 }
+
+/// Is there a path `a -> b` of constraint edges that strictly advances along a→b at every
+/// step? (`validate` tolerates steps back by its tolerance; this does not.) Steps are
+/// compared by the sign of dot(w - u, b - a): the differences of nearby coordinates are
+/// exact, so a one-ulp step back is seen.
+fn strictly_advancing_chain(out: &Conformed, a: u32, b: u32) -> bool {
+    let v = |i: u32| out.vertices[i as usize];
+    let d = [v(b)[0] - v(a)[0], v(b)[1] - v(a)[1]];
+    let ahead = |u: u32, w: u32| (v(w)[0] - v(u)[0]) * d[0] + (v(w)[1] - v(u)[1]) * d[1] > 0.0;
+    let mut stack = vec![a];
+    let mut seen = std::collections::HashSet::from([a]);
+    while let Some(u) = stack.pop() {
+        if u == b {
+            return true;
+        }
+        for &[x, y] in &out.constraint_edges {
+            let w = match (x == u, y == u) {
+                (true, _) => y,
+                (_, true) => x,
+                _ => continue,
+            };
+            if (w == b || (ahead(u, w) && ahead(w, b))) && seen.insert(w) {
+                stack.push(w);
+            }
+        }
+    }
+    false
+}
+
+/// Regression (hypothesis, random profile; sapidis reported, every method affected): on
+/// the lattice of multiples of 100/9, segments 0-13 and 2-16 both pass through point 6,
+/// where 6-7 ends, but in floats 6 lies a few ulps off both. Their rounded crossing became
+/// a new vertex one ulp from 6, and the chain of 0-13 stepped back by that ulp between them.
+#[test]
+fn crossing_one_ulp_from_a_third_segments_end_is_noded_at_it() {
+    let k = |i: f64, j: f64| [i * (100.0 / 9.0), j * (100.0 / 9.0)];
+    let mut points = vec![[0.0, 0.0]; 20];
+    for (row, (i, j)) in [
+        (0, (5.0, 0.0)),
+        (2, (2.0, 3.0)),
+        (6, (3.0, 4.0)),
+        (7, (4.0, 3.0)),
+        (8, (5.0, 0.0)),
+        (13, (1.0, 8.0)),
+        (16, (4.0, 5.0)),
+        (18, (2.0, 3.0)),
+    ] {
+        points[row] = k(i, j);
+    }
+    let segments = [[0, 13], [2, 16], [6, 7]];
+    for method in [Method::Etcm, Method::Sapidis, Method::Bisect] {
+        let out = run(&points, &segments, method);
+        assert_valid(&points, &segments, &out);
+        assert_eq!(
+            out.n_crossing_vertices, 0,
+            "{method:?}: all three meet at 6"
+        );
+        for &[a, b] in &segments {
+            assert!(
+                strictly_advancing_chain(&out, a as u32, b as u32),
+                "{method:?}: segment {a}-{b}"
+            );
+        }
+        let swapped: Vec<[i64; 2]> = segments.iter().rev().map(|&[a, b]| [b, a]).collect();
+        assert_same_mesh(&out, &run(&points, &swapped, method));
+    }
+}
+
+/// Regression (hypothesis, random profile): 0-9 and 0-14 leave 0 at 1e-7 rad, 25 lies
+/// exactly on 0-14 and 14-26 crosses 0-9 next to 14, at UTM magnitude. The mesh was right
+/// all along (0-14 is the chain 0-25-14); the Python exact checker had found a chain along
+/// 0-9's vertices, all within its tolerance of 0-14, that bypasses 25 (tests/exact.py now
+/// holds its search to the input points on the segment).
+#[test]
+fn nearly_collinear_segments_keep_the_point_on_one_in_its_chain() {
+    let o = [500_000.0, 5_000_000.0];
+    let mut points = vec![o; 28];
+    points[9] = [500_000.075, 5_000_000.000_000_007];
+    points[14] = [500_000.062_5, o[1]];
+    points[25] = [500_000.05, o[1]];
+    points[26] = [o[0], 5_000_000.1];
+    let segments = [[0, 9], [0, 14], [14, 26]];
+    for method in [Method::Etcm, Method::Sapidis, Method::Bisect] {
+        let out = run(&points, &segments, method);
+        assert_valid(&points, &segments, &out);
+        let own: Vec<[u32; 2]> = out
+            .constraint_edges
+            .iter()
+            .zip(&out.constraint_edge_segment)
+            .filter(|&(_, &s)| s == 1)
+            .map(|(&e, _)| e)
+            .collect();
+        assert_eq!(own, vec![[0, 25], [14, 25]], "{method:?}");
+        let swapped: Vec<[i64; 2]> = segments.iter().rev().map(|&[a, b]| [b, a]).collect();
+        assert_same_mesh(&out, &run(&points, &swapped, method));
+    }
+}
