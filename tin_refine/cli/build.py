@@ -142,7 +142,10 @@ def add_parser(sub: Any) -> None:
 
 
 def done(args: argparse.Namespace, summary: dict[str, Any]) -> str:
-    outs = ", ".join(str(o) for o in args.output)
+    written = [str(o) for o in summary.get("outputs", args.output)]
+    if getattr(args, "report_html", None):
+        written.append(str(args.report_html))
+    outs = ", ".join(written)
     return (
         f"{summary['soundings_read']} soundings ({summary['soundings_merged']} merged), "
         f"{summary['steiner_added']} Steiner points -> {summary['triangles']} triangles "
