@@ -217,11 +217,11 @@ def test_provider_and_parameters(qgis_app):
     # dialog builds without the core): they must stay the CLI's.
     assert bta.MERGE_RULES == pipeline.MERGE_RULES
     assert bta.STEINER_Z == pipeline.STEINER_Z
-    from tin_refine import depth_names
+    from tin_refine import field_rules
 
     # the depth-name rule is the CLI's own module, not a copy
-    assert reader.pick_depth_field is depth_names.pick_depth_field
-    assert reader.is_depth_name is depth_names.is_depth_name
+    assert reader.pick_depth_field is field_rules.pick_depth_field
+    assert reader.find_field is field_rules.find_field
 
 
 # --- the harbour, built in QGIS -------------------------------------------------------------

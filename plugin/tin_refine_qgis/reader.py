@@ -36,8 +36,14 @@ from qgis.core import (
     QgsWkbTypes,
 )
 
-from tin_refine.depth_names import is_depth_name, pick_depth_field
 from tin_refine.errors import SurveyError
+from tin_refine.field_rules import (
+    apply_sign,
+    check_finite_z,
+    find_field,
+    listing,
+    pick_depth_field,
+)
 from tin_refine.survey import LINE_KINDS, Lines, Points
 
 
@@ -144,18 +150,6 @@ def layer_input(
     )
 
 
-# --- field rules (the command line's, tin_refine/io/layers.py) ------------------------------
-
-
-def find_field(fields: list[str], name: str, where: str) -> str:
-    if name in fields:
-        return name
-    matches = [f for f in fields if f.lower() == name.lower()]
-    if len(matches) == 1:
-        return matches[0]
-    raise SurveyError(f"{where}: no field {name!r} (fields: {_names(fields)})")
-
-
 # --- readers --------------------------------------------------------------------------------
 
 
@@ -214,12 +208,12 @@ def read_points(
         if np.isnan(z).all():
             raise SurveyError(
                 f"{where}: points have no Z; name a field with {field_option} "
-                f"(fields: {_names(inp.fields)})"
+                f"(fields: {listing(inp.fields)})"
             )
     else:
         z = np.asarray(values, dtype=np.float64)
-    z = _apply_sign(z, z_from, z_positive, where, sign_option)
-    _check_finite_z(z, fid, where)
+    z = apply_sign(z, z_from, z_positive, where, f"set {sign_option} to up or down")
+    check_finite_z(z, fid, where)
     return Points(
         xy=np.ascontiguousarray(np.column_stack([xs, ys]), dtype=np.float64),
         z=np.ascontiguousarray(z),
@@ -291,8 +285,8 @@ def read_lines(
     coords = np.concatenate(pieces) if pieces else np.empty((0, 3))
     z = coords[:, 2].copy()
     if not np.isnan(z).all():  # a 2-D line keeps Z = NaN (the pipeline gives it Z)
-        z = _apply_sign(z, None, z_positive, where, sign_option)
-        _check_finite_z(z, np.repeat(fid_per_part, counts), where)
+        z = apply_sign(z, None, z_positive, where, f"set {sign_option} to up or down")
+        check_finite_z(z, np.repeat(fid_per_part, counts), where)
     return Lines(
         xy=np.ascontiguousarray(coords[:, :2]),
         z=np.ascontiguousarray(z),
@@ -432,29 +426,3 @@ def _number(value) -> float:
 def _check_sign(z_positive: str | None) -> None:
     if z_positive not in (None, "up", "down"):
         raise SurveyError(f"z_positive must be 'up' or 'down', not {z_positive!r}")
-
-
-def _apply_sign(
-    z: np.ndarray, z_from: str | None, z_positive: str | None, where: str, option: str
-) -> np.ndarray:
-    """Elevation positive up from the stored values (see the module's sign rule)."""
-    if z_positive is None:
-        if z_from is not None and is_depth_name(z_from):
-            z_positive = "down"
-        else:
-            what = "the geometry" if z_from is None else f"field {z_from!r}"
-            raise SurveyError(
-                f"{where}: Z from {what} has no stated sign; set {option} to up or down"
-            )
-    return 0.0 - z if z_positive == "down" else z.copy()  # 0.0 - z: no -0.0 elevations
-
-
-def _check_finite_z(z: np.ndarray, fid: np.ndarray, where: str) -> None:
-    bad = ~np.isfinite(z)
-    if bad.any():
-        first = int(np.flatnonzero(bad)[0])
-        raise SurveyError(f"{where}: feature {fid[first]}: Z is NaN ({int(bad.sum())} values)")
-
-
-def _names(fields: list[str]) -> str:
-    return ", ".join(fields) if fields else "none"

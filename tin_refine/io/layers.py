@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from ..depth_names import DEPTH_PATTERNS, depth_fields, is_depth_name, pick_depth_field
 from ..errors import SurveyError
+from ..field_rules import DEPTH_PATTERNS, depth_fields, find_field, is_depth_name, pick_depth_field
 
 #: What pyogrio raises for an unreadable file or layer (its errors are RuntimeErrors).
 GDAL_ERRORS = (RuntimeError, OSError, ValueError)
@@ -25,11 +25,11 @@ TEXT_SUFFIXES = (".xyz", ".csv", ".txt", ".tsv", ".asc", ".pts", ".dat")
 #: Updates (.001 …) beside the .000 are applied by GDAL (``UPDATES=APPLY``, the default).
 S57_OPEN_OPTIONS = {"SPLIT_MULTIPOINT": "ON", "ADD_SOUNDG_DEPTH": "ON"}
 
-# Which field names mean "depth, positive down" lives in tin_refine.depth_names (no
+# Which field names mean "depth, positive down" lives in tin_refine.field_rules (no
 # GDAL), shared with the QGIS plugin.
 _DEPTH_PATTERNS = DEPTH_PATTERNS
 # The readers call these through this module.
-__all__ = ["depth_fields", "is_depth_name", "pick_depth_field"]
+__all__ = ["depth_fields", "find_field", "is_depth_name", "pick_depth_field"]
 
 
 def parse_spec(spec: str | Path) -> tuple[Path, str | None]:
@@ -66,17 +66,6 @@ def is_s57(path: Path) -> bool:
 def open_options(path: Path) -> dict[str, str]:
     """Dataset open options for ``pyogrio`` reads of ``path``."""
     return dict(S57_OPEN_OPTIONS) if is_s57(path) else {}
-
-
-def find_field(fields: list[str], name: str, where: str) -> str:
-    """``name`` among ``fields`` (exact, else case-insensitive), or a SurveyError listing them."""
-    if name in fields:
-        return name
-    matches = [f for f in fields if f.lower() == name.lower()]
-    if len(matches) == 1:
-        return matches[0]
-    listed = ", ".join(fields) if fields else "none"
-    raise SurveyError(f"{where}: no field {name!r} (fields: {listed})")
 
 
 def check_exists(path: Path) -> None:

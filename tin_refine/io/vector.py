@@ -19,8 +19,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SurveyError
+from ..field_rules import apply_sign, check_finite_z, listing
 from ..survey import LINE_KINDS, Lines, Points
 from . import layers
+
+# How the command line states a sign (the QGIS plugin names its parameter instead).
+_SIGN_OPTION = "pass --z-positive up or down"
 
 # shapely.get_type_id codes.
 _POINT, _LINESTRING, _LINEARRING, _POLYGON = 0, 1, 2, 3
@@ -108,13 +112,13 @@ def read_points(
         z = coords[:, 2]
         if np.isnan(z).all():
             raise SurveyError(
-                f"{where}: points have no Z; name a field with --z-field (fields: {_names(fields)})"
+                f"{where}: points have no Z; name a field with --z-field (fields: {listing(fields)})"
             )
     else:
         z = layer.values[index]
     fid = layer.fid[index]
-    z = _apply_sign(z, z_from, z_positive, where)
-    _check_finite_z(z, fid, where)
+    z = apply_sign(z, z_from, z_positive, where, _SIGN_OPTION)
+    check_finite_z(z, fid, where)
     return Points(
         xy=np.ascontiguousarray(coords[:, :2]),
         z=np.ascontiguousarray(z),
@@ -169,14 +173,14 @@ def read_lines(
         if kind == "contour" and np.isnan(z).all():
             raise SurveyError(
                 f"{where}: contour has no Z; name its depth field with --z-field "
-                f"(fields: {_names(fields)})"
+                f"(fields: {listing(fields)})"
             )
     else:
         z = layer.values[piece_feature][index]
     # A 2-D line keeps Z = NaN (the pipeline gives it Z); any Z it does carry needs a sign.
     if z_from is not None or not np.isnan(z).all():
-        z = _apply_sign(z, z_from, z_positive, where)
-        _check_finite_z(z, vertex_fid, where)
+        z = apply_sign(z, z_from, z_positive, where, _SIGN_OPTION)
+        check_finite_z(z, vertex_fid, where)
     return Lines(
         xy=np.ascontiguousarray(coords[:, :2]),
         z=np.ascontiguousarray(z),
@@ -413,28 +417,6 @@ def _check_sign(z_positive: str | None) -> None:
         raise SurveyError(f"z_positive must be 'up' or 'down', not {z_positive!r}")
 
 
-def _apply_sign(
-    z: np.ndarray, z_from: str | None, z_positive: str | None, where: str
-) -> np.ndarray:
-    """Elevation positive up from the stored values (see the module's sign rule)."""
-    if z_positive is None:
-        if z_from is not None and layers.is_depth_name(z_from):
-            z_positive = "down"
-        else:
-            what = "the geometry" if z_from is None else f"field {z_from!r}"
-            raise SurveyError(
-                f"{where}: Z from {what} has no stated sign; pass --z-positive up or down"
-            )
-    return 0.0 - z if z_positive == "down" else z.copy()  # 0.0 - z: no -0.0 elevations
-
-
-def _check_finite_z(z: np.ndarray, fid: np.ndarray, where: str) -> None:
-    bad = ~np.isfinite(z)
-    if bad.any():
-        first = int(np.flatnonzero(bad)[0])
-        raise SurveyError(f"{where}: feature {fid[first]}: Z is NaN ({int(bad.sum())} values)")
-
-
 def _check_vertex_counts(counts: np.ndarray, fid: np.ndarray, kind: str, where: str) -> None:
     short = counts < 2
     if short.any():
@@ -448,7 +430,3 @@ def _chart_datum(layer: _Layer) -> str | None:
     from . import s57
 
     return s57.vertical_datum(str(layer.path))
-
-
-def _names(fields: list[str]) -> str:
-    return ", ".join(fields) if fields else "none"

@@ -1,0 +1,95 @@
+"""The readers' rules for fields and heights, without GDAL (numpy only).
+
+Shared by the command line's readers (:mod:`tin_refine.io`) and the QGIS plugin's, so both
+apply the same rules with the same messages: which field names mean "depth, positive
+down"; the sign rule (a field named like a depth defaults to positive down, any other Z
+needs its sign stated); finding a field by name; refusing NaN Z.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from .errors import SurveyError
+
+# Best first: when a layer has several (DRGARE has DRVAL1 and DRVAL2) the first pattern
+# that matches wins. S-57 attribute acronyms: VALSOU value of sounding, VALDCO value of
+# depth contour, DRVAL1/2 depth range minimum/maximum.
+DEPTH_PATTERNS = tuple(
+    re.compile(p)
+    for p in (
+        r"depth",
+        r"depth_?m",
+        r"depth.*",
+        r".*_depth",
+        r"dpt|dep",
+        r"valsou",
+        r"valdco",
+        r"drval1",
+        r"drval2",
+        r"sounding.*|sndg|sdg",
+    )
+)
+
+
+def is_depth_name(name: str) -> bool:
+    """Whether a field named ``name`` holds depth, positive down, by convention."""
+    lowered = name.lower()
+    return any(p.fullmatch(lowered) for p in DEPTH_PATTERNS)
+
+
+def depth_fields(fields: list[str]) -> list[str]:
+    """The depth-like fields of ``fields``, best first (pattern order, then field order)."""
+    ranked = []
+    for position, name in enumerate(fields):
+        rank = next((r for r, p in enumerate(DEPTH_PATTERNS) if p.fullmatch(name.lower())), None)
+        if rank is not None:
+            ranked.append((rank, position, name))
+    return [name for _, _, name in sorted(ranked)]
+
+
+def pick_depth_field(fields: list[str]) -> str | None:
+    """The best depth-like field of ``fields``, or None."""
+    found = depth_fields(fields)
+    return found[0] if found else None
+
+
+def listing(fields: list[str]) -> str:
+    """Field names for a message: ``"a, b"`` or ``"none"``."""
+    return ", ".join(fields) if fields else "none"
+
+
+def find_field(fields: list[str], name: str, where: str) -> str:
+    """``name`` among ``fields`` (exact, else case-insensitive), or a SurveyError listing them."""
+    if name in fields:
+        return name
+    matches = [f for f in fields if f.lower() == name.lower()]
+    if len(matches) == 1:
+        return matches[0]
+    raise SurveyError(f"{where}: no field {name!r} (fields: {listing(fields)})")
+
+
+def apply_sign(
+    z: np.ndarray, z_from: str | None, z_positive: str | None, where: str, hint: str
+) -> np.ndarray:
+    """Elevation positive up from stored values: ``z_positive`` when stated, else down for a
+    depth-named field ``z_from``; geometry Z (``z_from`` None) or any other field without a
+    stated sign is refused, the message ending with ``hint`` (how to state the sign in the
+    caller's interface)."""
+    if z_positive is None:
+        if z_from is not None and is_depth_name(z_from):
+            z_positive = "down"
+        else:
+            what = "the geometry" if z_from is None else f"field {z_from!r}"
+            raise SurveyError(f"{where}: Z from {what} has no stated sign; {hint}")
+    return 0.0 - z if z_positive == "down" else z.copy()  # 0.0 - z: no -0.0 elevations
+
+
+def check_finite_z(z: np.ndarray, fid: np.ndarray, where: str) -> None:
+    """Refuses NaN/inf Z, naming the first feature that has one."""
+    bad = ~np.isfinite(z)
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        raise SurveyError(f"{where}: feature {fid[first]}: Z is NaN ({int(bad.sum())} values)")
