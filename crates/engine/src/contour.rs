@@ -1259,25 +1259,7 @@ mod test {
 
     /// An n×n grid of unit squares (two CCW triangles each, alternating diagonals).
     fn grid_mesh(n: u32, origin: [f64; 2]) -> (Vec<[f64; 2]>, Vec<[u32; 3]>) {
-        let mut vertices = Vec::new();
-        for j in 0..=n {
-            for i in 0..=n {
-                vertices.push([origin[0] + f64::from(i), origin[1] + f64::from(j)]);
-            }
-        }
-        let id = |i: u32, j: u32| j * (n + 1) + i;
-        let mut triangles = Vec::new();
-        for j in 0..n {
-            for i in 0..n {
-                let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
-                if (i + j) % 2 == 0 {
-                    triangles.extend([[a, b, c], [a, c, d]]);
-                } else {
-                    triangles.extend([[a, b, d], [b, c, d]]);
-                }
-            }
-        }
-        (vertices, triangles)
+        crate::test_meshes::lattice(n, 1.0, origin)
     }
 
     /// A hexagon fan around vertex 0 (at the origin), the ring at radius 1, then an outer

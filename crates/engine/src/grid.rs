@@ -949,28 +949,7 @@ mod test {
     use super::*;
     use proptest::prelude::*;
 
-    /// An n×n lattice of squares of side `h`, each split along alternating diagonals.
-    fn lattice(n: u32, h: f64, origin: [f64; 2]) -> (Vec<[f64; 2]>, Vec<[u32; 3]>) {
-        let mut vertices = Vec::new();
-        for j in 0..=n {
-            for i in 0..=n {
-                vertices.push([origin[0] + f64::from(i) * h, origin[1] + f64::from(j) * h]);
-            }
-        }
-        let id = |i: u32, j: u32| j * (n + 1) + i;
-        let mut triangles = Vec::new();
-        for j in 0..n {
-            for i in 0..n {
-                let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
-                if (i + j) % 2 == 0 {
-                    triangles.extend([[a, b, c], [a, c, d]]);
-                } else {
-                    triangles.extend([[a, b, d], [b, c, d]]);
-                }
-            }
-        }
-        (vertices, triangles)
-    }
+    use crate::test_meshes::lattice;
 
     /// Exact containment in the closed triangle, orientation-agnostic.
     fn in_closed(c: [[f64; 2]; 3], q: [f64; 2]) -> bool {

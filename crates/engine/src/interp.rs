@@ -583,24 +583,7 @@ mod test {
     /// An n×n grid of unit squares, each split into two triangles along alternating diagonals,
     /// with z = 3 + 2x − y (plus an optional offset of the whole grid).
     fn grid_mesh(n: u32, origin: [f64; 2]) -> (Vec<[f64; 2]>, Vec<[u32; 3]>, Vec<f64>) {
-        let mut vertices = Vec::new();
-        for j in 0..=n {
-            for i in 0..=n {
-                vertices.push([origin[0] + i as f64, origin[1] + j as f64]);
-            }
-        }
-        let id = |i: u32, j: u32| j * (n + 1) + i;
-        let mut triangles = Vec::new();
-        for j in 0..n {
-            for i in 0..n {
-                let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
-                if (i + j) % 2 == 0 {
-                    triangles.extend([[a, b, c], [a, c, d]]);
-                } else {
-                    triangles.extend([[a, b, d], [b, c, d]]);
-                }
-            }
-        }
+        let (vertices, triangles) = crate::test_meshes::lattice(n, 1.0, origin);
         let z = vertices
             .iter()
             .map(|p| 3.0 + 2.0 * (p[0] - origin[0]) - (p[1] - origin[1]))

@@ -17,6 +17,8 @@ pub mod noding;
 pub mod order;
 pub mod predicates;
 pub mod regions;
+#[cfg(test)]
+mod test_meshes;
 pub mod triangulate;
 pub mod validate;
 
