@@ -18,7 +18,6 @@ from pathlib import Path
 
 from qgis.core import (
     QgsProcessing,
-    QgsProcessingAlgorithm,
     QgsProcessingException,
     QgsProcessingOutputNumber,
     QgsProcessingOutputString,
@@ -34,9 +33,9 @@ from qgis.core import (
     QgsProcessingParameterString,
     QgsVectorLayer,
 )
-from qgis.PyQt.QtCore import QCoreApplication
 
 from . import core
+from .base import CoreAlgorithm, tr
 
 # The pipeline's choices, spelled here so the dialog builds without the core
 # (tests/test_qgis_plugin.py checks they equal tin_refine.pipeline's).
@@ -63,11 +62,7 @@ _OUTPUTS = (
 )
 
 
-def tr(text: str) -> str:
-    return QCoreApplication.translate("tin_refine", text)
-
-
-class BuildTinAlgorithm(QgsProcessingAlgorithm):
+class BuildTinAlgorithm(CoreAlgorithm):
     SOUNDINGS = "SOUNDINGS"
     Z_FIELD = "Z_FIELD"
     Z_POSITIVE = "Z_POSITIVE"
@@ -85,6 +80,26 @@ class BuildTinAlgorithm(QgsProcessingAlgorithm):
     MAX_STEINER = "MAX_STEINER"
     CELL_SIZE = "CELL_SIZE"
     OUTPUT_DEM = "OUTPUT_DEM"
+    HELP = (
+        "Builds a conforming Delaunay TIN (every triangle Delaunay, every breakline, "
+        "coastline and boundary a chain of TIN edges) with Z for every vertex, land "
+        "removed: the command line's <code>tin-refine build</code>.<br><br>"
+        "<b>Soundings</b>: points; Z from the chosen field, else from a depth-named field "
+        "(depth, VALSOU, dpt …: positive down), else from the geometry. Say the sign "
+        "with <i>Z is positive</i> unless the field is named like depth.<br>"
+        "<b>Breaklines</b>: 2-D (Z from the soundings' surface) or 3-D (Z from the line, "
+        "its sign stated).<br>"
+        "<b>Coastline / land</b>: lines (regions without soundings are land) or polygons "
+        "(their inside is land); coastline vertices get <i>Coastline Z</i>.<br>"
+        "<b>Boundary</b>: triangles outside it are removed.<br>"
+        "Soundings closer than the merge tolerance are merged by the merge rule "
+        "(default: the shoalest survives). Geographic input is projected to its UTM "
+        "zone unless a working CRS is given.<br><br>"
+        "Outputs: triangles (depth_min, depth_max, depth_mean positive down, slope in "
+        "degrees, aar, area), vertices (z positive up, depth positive down, source) and "
+        "constraint edges (kind); optionally a DEM (GeoTIFF of elevation, uncertainty "
+        "and flag at the given cell size, as <i>TIN to DEM</i> writes it)."
+    )
 
     # --- identity ---------------------------------------------------------------------------
 
@@ -94,54 +109,11 @@ class BuildTinAlgorithm(QgsProcessingAlgorithm):
     def displayName(self) -> str:
         return tr("Build conforming TIN")
 
-    def group(self) -> str:
-        return tr("TIN")
-
-    def groupId(self) -> str:
-        return "tin"
-
     def tags(self) -> list[str]:
         return ["tin", "delaunay", "conforming", "bathymetry", "soundings", "breaklines", "etcm"]
 
     def createInstance(self) -> BuildTinAlgorithm:
         return BuildTinAlgorithm()
-
-    def shortHelpString(self) -> str:
-        text = tr(
-            "Builds a conforming Delaunay TIN (every triangle Delaunay, every breakline, "
-            "coastline and boundary a chain of TIN edges) with Z for every vertex, land "
-            "removed: the command line's <code>tin-refine build</code>.<br><br>"
-            "<b>Soundings</b>: points; Z from the chosen field, else from a depth-named field "
-            "(depth, VALSOU, dpt …: positive down), else from the geometry. Say the sign "
-            "with <i>Z is positive</i> unless the field is named like depth.<br>"
-            "<b>Breaklines</b>: 2-D (Z from the soundings' surface) or 3-D (Z from the line, "
-            "its sign stated).<br>"
-            "<b>Coastline / land</b>: lines (regions without soundings are land) or polygons "
-            "(their inside is land); coastline vertices get <i>Coastline Z</i>.<br>"
-            "<b>Boundary</b>: triangles outside it are removed.<br>"
-            "Soundings closer than the merge tolerance are merged by the merge rule "
-            "(default: the shoalest survives). Geographic input is projected to its UTM "
-            "zone unless a working CRS is given.<br><br>"
-            "Outputs: triangles (depth_min, depth_max, depth_mean positive down, slope in "
-            "degrees, aar, area), vertices (z positive up, depth positive down, source) and "
-            "constraint edges (kind); optionally a DEM (GeoTIFF of elevation, uncertainty "
-            "and flag at the given cell size, as <i>TIN to DEM</i> writes it)."
-        )
-        if not core.available():
-            text = (
-                "<p><b>"
-                + tr("The tin_refine core is not installed, so this algorithm cannot run.")
-                + "</b></p><p>"
-                + core.install_text().replace("\n", "</p><p>")
-                + "</p>"
-                + text
-            )
-        return text
-
-    def canExecute(self):
-        if not core.available():
-            return False, core.missing_message()
-        return True, ""
 
     # --- parameters -------------------------------------------------------------------------
 

@@ -11,20 +11,15 @@ from collections.abc import Callable
 
 from qgis.core import (
     QgsProcessing,
-    QgsProcessingAlgorithm,
     QgsProcessingException,
     QgsProcessingParameterFeatureSource,
     QgsProcessingParameterString,
     QgsVectorLayer,
 )
-from qgis.PyQt.QtCore import QCoreApplication
 
 from . import core
+from .base import CoreAlgorithm, tr
 from .build_tin_algorithm import _destination_path, _one_line
-
-
-def tr(text: str) -> str:
-    return QCoreApplication.translate("tin_refine", text)
 
 
 def progress(feedback, spans: dict, stage: str, fraction: float) -> None:
@@ -41,37 +36,12 @@ def check_cancel(feedback, stage: str) -> None:
         raise QgsProcessingException(f"cancelled before stage {stage}")
 
 
-class TinInputAlgorithm(QgsProcessingAlgorithm):
+class TinInputAlgorithm(CoreAlgorithm):
     """Base of the algorithms that take a TIN layer (``INPUT``, optional ``VERTICES``)."""
 
     INPUT = "INPUT"
     VERTICES = "VERTICES"
     VERTICAL_DATUM = "VERTICAL_DATUM"
-    HELP = ""
-
-    def group(self) -> str:
-        return tr("TIN")
-
-    def groupId(self) -> str:
-        return "tin"
-
-    def shortHelpString(self) -> str:
-        text = tr(self.HELP)
-        if not core.available():
-            text = (
-                "<p><b>"
-                + tr("The tin_refine core is not installed, so this algorithm cannot run.")
-                + "</b></p><p>"
-                + core.install_text().replace("\n", "</p><p>")
-                + "</p>"
-                + text
-            )
-        return text
-
-    def canExecute(self):
-        if not core.available():
-            return False, core.missing_message()
-        return True, ""
 
     def add_tin_parameters(self, vertices_help: str | None) -> None:
         self.addParameter(
