@@ -155,13 +155,12 @@ def build_tin(
     surface = _compact(survey, tin, z, source, lines, keep)
     timings["total"] = time.perf_counter() - total_start
 
-    n_snd = len(snd.z)
-    used = np.zeros(tin.n_vertices, dtype=bool)
-    used[tin.triangles[keep].ravel()] = True
+    # The surface keeps only vertices of water triangles: the soundings it lost are outside.
+    soundings_kept = int((surface.source == _SOURCE["sounding"]).sum())
     report = {
         "soundings_read": snd.n_read,
         "soundings_merged": snd.n_merged,
-        "soundings_outside_domain": int(n_snd - used[:n_snd].sum()),
+        "soundings_outside_domain": len(snd.z) - soundings_kept,
         "merge_tolerance": opts.merge_tolerance,
         "merge_rule": opts.merge_rule,
         "line_vertices_snapped": lines.n_snapped,
