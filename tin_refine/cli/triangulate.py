@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -12,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from .. import api
-from ..io.atomic import check_output
+from ..io.atomic import atomic_path, check_output
 from ..quality import quality as tin_quality
 from ..validation import validate
 from .common import CliError, add_output_flags
@@ -65,16 +63,11 @@ def _load_npz(path: Path) -> dict[str, np.ndarray]:
 
 
 def write_npz_atomic(output: Path, arrays: dict[str, np.ndarray]) -> None:
-    """Writes to a temporary file beside ``output`` and renames it into place, so a
-    failure never leaves a partial file under the output's name."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{output.name}.", suffix=".tmp", dir=output.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            np.savez_compressed(handle, **arrays)
-        os.replace(tmp, output)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Writes ``arrays`` through :func:`~tin_refine.io.atomic.atomic_path`, so a failure
+    never leaves a partial file under the output's name (``run`` has already refused an
+    existing output without ``--overwrite``)."""
+    with atomic_path(output, overwrite=True) as tmp, open(tmp, "wb") as handle:
+        np.savez_compressed(handle, **arrays)
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
