@@ -24,6 +24,18 @@ from tin_refine.io import layers, s57, vector, xyz
 from tin_refine.survey import Lines, Points
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(autouse=True, params=["arrow", "features"])
+def read_path(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """Every reader test runs through both of GDAL's interfaces: Arrow (columnar, used
+    when pyarrow is installed) and feature by feature (the fallback)."""
+    if request.param == "arrow":
+        pytest.importorskip("pyarrow")
+    monkeypatch.setattr(vector, "USE_ARROW", request.param == "arrow")
+    return request.param
+
+
 SAMPLE_GPKG = ROOT / "sample_surveys" / "noaa_us4md81m" / "cove_point.gpkg"
 CELL_NAME = "US4MD81M.000"
 
@@ -706,3 +718,27 @@ def test_empty_point_names_the_feature(tmp_path: Path) -> None:
     with pytest.raises(SurveyError) as exc:
         vector.read_points(path)
     assert one_line(exc) == f"{path}:p: feature 2: empty geometry"
+
+
+def _read_everything(path: Path) -> list:
+    out: list = [vector.read_points(f"{path}:soundings")]
+    for layer, kind in (("coastline", "coastline"), ("contours", "contour"), ("land", "land")):
+        out.append(vector.read_lines(f"{path}:{layer}", kind))
+    return out
+
+
+def test_arrow_and_feature_reads_agree(monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("pyarrow")
+    read = {}
+    for flag in (True, False):
+        monkeypatch.setattr(vector, "USE_ARROW", flag)
+        read[flag] = _read_everything(SAMPLE_GPKG)
+    for arrow, features in zip(read[True], read[False]):
+        assert type(arrow) is type(features)
+        for name, value in vars(features).items():
+            other = getattr(arrow, name)
+            if isinstance(value, np.ndarray):
+                np.testing.assert_array_equal(other, value, err_msg=name)
+                assert other.dtype == value.dtype, name
+            else:
+                assert other == value, name

@@ -236,20 +236,28 @@ def _read(
     import shapely
 
     where = layers.source_name(path, name)
+    columns = [z_field] if z_field else []
+    coords = None
     try:
-        meta, fid, wkb, data = pyogrio.raw.read(
-            str(path),
-            layer=name,
-            columns=[z_field] if z_field else [],
-            return_fids=True,
-            **layers.open_options(path),
-        )
+        if _use_arrow():
+            meta, fid, wkb, data, coords = _read_arrow(path, name, columns, points)
+        else:
+            meta, fid, wkb, data = pyogrio.raw.read(
+                str(path),
+                layer=name,
+                columns=columns,
+                return_fids=True,
+                **layers.open_options(path),
+            )
     except layers.GDAL_ERRORS as exc:
         raise SurveyError(f"{where}: unreadable layer: {layers._one_line(exc)}") from None
-    if len(wkb) == 0:
+    if len(fid) == 0:
         raise SurveyError(f"{where}: layer is empty")
     fid = np.asarray(fid, dtype=np.int64)
-    coords = _single_points(wkb) if points else None
+    if points and coords is None and wkb is not None:
+        coords = _single_points(wkb)
+    if coords is None and wkb is None:
+        wkb = _wkb_objects(data.pop())
     geoms = None
     if coords is None:
         try:
@@ -278,6 +286,72 @@ def _read(
     )
 
 
+#: Read through GDAL's columnar (Arrow) interface when pyarrow is installed: for a
+#: GeoPackage of a million soundings it takes a tenth of the time of feature-by-feature
+#: reading, which also builds a Python bytes object per feature. Tests switch it off to
+#: check that both paths read the same.
+USE_ARROW: bool | None = None
+
+
+def _use_arrow() -> bool:
+    global USE_ARROW
+    if USE_ARROW is None:
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            USE_ARROW = False
+        else:
+            USE_ARROW = True
+    return USE_ARROW
+
+
+def _read_arrow(path: Path, name: str, columns: list[str], points: bool):
+    """Like ``pyogrio.raw.read(..., return_fids=True)`` through Arrow: ``(meta, fid, wkb,
+    data, coords)``. For a points layer whose features are all single little-endian points
+    the coordinates come straight from the WKB buffer (``coords``, ``wkb`` None); otherwise
+    ``coords`` is None, ``wkb`` None and the geometry column is the last item of ``data``
+    (turned into WKB objects by the caller only when needed)."""
+    import pyogrio.raw
+
+    meta, table = pyogrio.raw.read_arrow(
+        str(path), layer=name, columns=columns, return_fids=True, **layers.open_options(path)
+    )
+    names = table.schema.names
+    fid_name = meta.get("fid_column") or "OGC_FID"
+    fid = table.column(fid_name).to_numpy() if fid_name in names else np.arange(table.num_rows)
+    data = [
+        table.column(c).to_numpy(zero_copy_only=False) if c in names else np.array([])
+        for c in columns
+    ]
+    geometry = table.column(meta.get("geometry_name") or "wkb_geometry").combine_chunks()
+    coords = _arrow_single_points(geometry) if points else None
+    data.append(geometry)
+    return meta, fid, None, data, coords
+
+
+def _arrow_single_points(geometry) -> np.ndarray | None:
+    """:func:`_single_points` on an Arrow binary column, without per-feature objects."""
+    if geometry.null_count or len(geometry) == 0:
+        return None
+    width = 8 if str(geometry.type) == "large_binary" else 4
+    _, offsets, values = geometry.buffers()
+    start = geometry.offset
+    off = np.frombuffer(offsets, dtype=f"<i{width}")[start : start + len(geometry) + 1]
+    sizes = np.diff(off)
+    for size, dtype, types in ((21, _WKB_POINT, (1,)), (29, _WKB_POINT_Z, (1001, 0x80000001))):
+        if not (sizes == size).all():
+            continue
+        records = np.frombuffer(values, dtype=dtype, count=len(sizes), offset=int(off[0]))
+        return _point_records(records, size, types)
+    return None
+
+
+def _wkb_objects(geometry) -> np.ndarray:
+    """An Arrow binary column as the object array of bytes (None where null) pyogrio's
+    feature reader returns."""
+    return np.asarray(geometry.to_numpy(zero_copy_only=False), dtype=object)
+
+
 # WKB of one point: byte order 1 (little-endian), type, coordinates. 2-D points are type 1;
 # 3-D ones ISO type 1001 or GDAL's 2.5D flag 0x80000001.
 _WKB_POINT = np.dtype([("order", "u1"), ("type", "<u4"), ("xy", "<f8", (2,))])
@@ -298,13 +372,18 @@ def _single_points(wkb: np.ndarray) -> np.ndarray | None:
     for size, dtype, types in ((21, _WKB_POINT, (1,)), (29, _WKB_POINT_Z, (1001, 0x80000001))):
         if not (lengths == size).all():
             continue
-        records = np.frombuffer(b"".join(wkb), dtype=dtype)
-        if not ((records["order"] == 1).all() and np.isin(records["type"], types).all()):
-            return None
-        if size == 21:
-            return np.column_stack([records["xy"], np.full(len(records), np.nan)])
-        return np.array(records["xyz"], dtype=np.float64)
+        return _point_records(np.frombuffer(b"".join(wkb), dtype=dtype), size, types)
     return None
+
+
+def _point_records(records: np.ndarray, size: int, types: tuple[int, ...]) -> np.ndarray | None:
+    """(N, 3) coordinates of WKB point records, None unless all are little-endian points of
+    one of ``types``."""
+    if not ((records["order"] == 1).all() and np.isin(records["type"], types).all()):
+        return None
+    if size == 21:
+        return np.column_stack([records["xy"], np.full(len(records), np.nan)])
+    return np.array(records["xyz"], dtype=np.float64)
 
 
 def _check_not_empty(coords: np.ndarray, layer: _Layer) -> None:
