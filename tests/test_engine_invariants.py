@@ -3,6 +3,7 @@ and the independent exact checker in tests/exact.py)."""
 
 from __future__ import annotations
 
+from importlib import import_module
 from typing import Any
 
 import exact
@@ -14,6 +15,9 @@ from hypothesis import event, given
 from support import METHODS, assert_valid, triangulate
 
 import tin_refine
+
+# The module: the package's own `quality` attribute is the function.
+quality_module = import_module("tin_refine.quality")
 
 MAX_STEINER = 5_000  # far more than these small inputs need; keeps a runaway bounded
 
@@ -148,6 +152,21 @@ def test_quality_known_values() -> None:
     right = tin_refine.quality(tin_refine.delaunay(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])))
     assert right["aar_mean"] == pytest.approx(np.sqrt(2.0) - 1.0, rel=1e-12)
     assert right["min_angle_deg"] == pytest.approx(45.0, rel=1e-9)
+
+
+def test_quality_summary_is_the_per_triangle_figures_summed() -> None:
+    # The engine's one-pass summary against tin_refine.quality's numpy figures, on UTM-sized
+    # coordinates.
+    pts = np.random.default_rng(11).uniform(0.0, 300.0, (3000, 2)) + [500_000.0, 5_000_000.0]
+    tin = tin_refine.delaunay(pts)
+    q = tin_refine.quality(tin)
+    aar = quality_module.triangle_aar(tin.vertices, tin.triangles)
+    angles = quality_module.triangle_min_angles(tin.vertices, tin.triangles)
+    assert q["n_triangles"] == len(tin.triangles)
+    assert q["aar_mean"] == pytest.approx(aar.mean(), rel=1e-12)
+    assert q["aar_min"] == pytest.approx(aar.min(), rel=1e-12)
+    assert q["min_angle_deg"] == pytest.approx(angles.min(), rel=1e-12)
+    assert q["mean_min_angle_deg"] == pytest.approx(angles.mean(), rel=1e-12)
 
 
 # --- max_steiner -------------------------------------------------------------------------

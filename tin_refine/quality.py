@@ -54,9 +54,17 @@ def quality(tin: Any) -> dict[str, Any]:
     """Quality summary of anything with ``vertices`` and ``triangles`` (a :class:`Tin` or a
     :class:`~tin_refine.survey.SurfaceTin`): ``aar_mean`` (the paper's AAR, ideal 0.5),
     ``aar_min``, ``min_angle_deg`` (smallest angle in the mesh), ``mean_min_angle_deg``,
-    ``n_triangles``."""
-    n = len(tin.triangles)
-    if n == 0:
+    ``n_triangles``.
+
+    Computed in one pass by the engine (the formulas of :func:`triangle_aar` and
+    :func:`triangle_min_angles`, without their temporaries: a second in numpy on two
+    million triangles, a few tens of milliseconds there)."""
+    from . import _core
+
+    vertices = np.ascontiguousarray(tin.vertices, dtype=np.float64).reshape(-1, 2)
+    triangles = np.ascontiguousarray(tin.triangles, dtype=np.int64).reshape(-1, 3)
+    summary = _core.quality_summary(vertices, triangles)
+    if summary is None:
         return {
             "aar_mean": 0.0,
             "aar_min": 0.0,
@@ -64,13 +72,11 @@ def quality(tin: Any) -> dict[str, Any]:
             "mean_min_angle_deg": 0.0,
             "n_triangles": 0,
         }
-    sides2, twice_area = _sides2_and_twice_area(tin.vertices, tin.triangles)
-    aar = _aar(sides2, twice_area)
-    angles = _min_angles(sides2, twice_area)
+    n, aar_mean, aar_min, min_angle, mean_min_angle = summary
     return {
-        "aar_mean": float(aar.mean()),
-        "aar_min": float(aar.min()),
-        "min_angle_deg": float(angles.min()),
-        "mean_min_angle_deg": float(angles.mean()),
+        "aar_mean": aar_mean,
+        "aar_min": aar_min,
+        "min_angle_deg": min_angle,
+        "mean_min_angle_deg": mean_min_angle,
         "n_triangles": n,
     }

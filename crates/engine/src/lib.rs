@@ -16,6 +16,7 @@ pub mod mesh;
 pub mod noding;
 pub mod order;
 pub mod predicates;
+pub mod quality;
 pub mod regions;
 #[cfg(test)]
 mod test_meshes;

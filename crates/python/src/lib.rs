@@ -360,6 +360,30 @@ fn check_vertex_refs(tris: &[[u32; 3]], n_vertices: usize) -> PyResult<()> {
     }
 }
 
+/// quality_summary(vertices, triangles) -> (n, aar_mean, aar_min, min_angle, mean_min_angle)
+/// or None for no triangles.
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn quality_summary<'py>(
+    py: Python<'py>,
+    vertices: PyReadonlyArray2<'py, f64>,
+    triangles: PyReadonlyArray2<'py, i64>,
+) -> PyResult<Option<(usize, f64, f64, f64, f64)>> {
+    let verts = borrow_rows::<2, f64>(&vertices)?;
+    let tris = to_u32_rows::<3>(&triangles, "triangles")?;
+    check_vertex_refs(&tris, verts.len())?;
+    let summary = py.detach(|| tin_engine::quality::summarise(verts, &tris));
+    Ok(summary.map(|q| {
+        (
+            q.n_triangles,
+            q.aar_mean,
+            q.aar_min,
+            q.min_angle_deg,
+            q.mean_min_angle_deg,
+        )
+    }))
+}
+
 /// The bands `grid_tin` may return, besides `values`.
 const GRID_BANDS: [&str; 4] = ["triangle", "measured_distance", "uncertainty", "flag"];
 
@@ -517,7 +541,9 @@ type GpkgLayerArg<'py> = (
 /// R-tree)] per layer.
 /// Each layer is (table, "points" | "triangles" | "segments", (n, 3|2) int64 vertex
 /// indices or None for points, [(field, float64 values, None) | (field, uint8 codes,
-/// names)]); the tables must exist, empty, as GDAL made them (see crates/gpkg).
+/// names) | (figure, None, None)]), a figure being a triangle field computed per row
+/// (`tin_gpkg::Figure`: depth_min, ..., area); the tables must exist, empty, as GDAL made
+/// them (see crates/gpkg).
 #[pyfunction]
 fn gpkg_fill<'py>(
     py: Python<'py>,
@@ -543,8 +569,15 @@ fn gpkg_fill<'py>(
                 )))
             }
         });
-        for (_, values, names) in columns {
+        for (name, values, names) in columns {
             match names {
+                _ if values.is_none() => {
+                    if tin_gpkg::Figure::from_name(name).is_none() {
+                        return Err(PyValueError::new_err(format!(
+                            "{table}: no triangle figure {name:?} to compute"
+                        )));
+                    }
+                }
                 None => reals.push(values.extract::<PyReadonlyArray1<'py, f64>>()?),
                 Some(_) => codes.push(values.extract::<PyReadonlyArray1<'py, u8>>()?),
             }
@@ -569,8 +602,11 @@ fn gpkg_fill<'py>(
         };
         let columns = columns
             .iter()
-            .map(|(name, _, names)| {
+            .map(|(name, values, names)| {
                 let column = match names {
+                    _ if values.is_none() => tin_gpkg::Column::Figure(
+                        tin_gpkg::Figure::from_name(name).expect("checked above"),
+                    ),
                     None => tin_gpkg::Column::Real(reals.next().expect("one per column")),
                     Some(names) => tin_gpkg::Column::Text {
                         codes: codes.next().expect("one per column"),
@@ -681,6 +717,7 @@ fn depth_areas<'py>(
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(conforming_delaunay, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;
+    m.add_function(wrap_pyfunction!(quality_summary, m)?)?;
     m.add_function(wrap_pyfunction!(merge_close, m)?)?;
     m.add_function(wrap_pyfunction!(nearest_within, m)?)?;
     m.add_function(wrap_pyfunction!(triangle_regions, m)?)?;
