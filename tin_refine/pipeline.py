@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -144,13 +145,19 @@ def build_tin(
     snd = stage.run("merge", lambda: _merge_soundings(survey, opts))
     lines = stage.run("snap", lambda: _collect_lines(survey, snd, opts))
     points = np.concatenate([snd.xy, lines.xy]) if len(lines.xy) else snd.xy
-    tin = stage.run("engine", lambda: _triangulate(survey, points, lines, opts))
-    valid = None
-    if opts.check:
-        valid = stage.run(
-            "check", lambda: validate(tin, points, lines.segments, raise_on_error=True).is_valid
-        )
-    z, source = stage.run("z", lambda: _vertex_z(tin, snd, lines, opts))
+    # Line vertices without Z take it from the soundings' own surface, which does not
+    # depend on the conforming TIN: it is built on the second core while the engine runs
+    # (both release the GIL), so the "z" timing is what is left of it after the engine.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        line_z = pool.submit(_line_vertex_z, snd, lines)
+        tin = stage.run("engine", lambda: _triangulate(survey, points, lines, opts))
+        valid = None
+        if opts.check:
+            valid = stage.run(
+                "check",
+                lambda: validate(tin, points, lines.segments, raise_on_error=True).is_valid,
+            )
+        z, source = stage.run("z", lambda: _vertex_z(tin, snd, lines, opts, line_z.result()))
     keep, domain = stage.run("domain", lambda: _domain(survey, tin, lines, len(snd.z), opts))
     surface = _compact(survey, tin, z, source, lines, keep)
     timings["total"] = time.perf_counter() - total_start
@@ -320,19 +327,27 @@ def _surface(xy: np.ndarray, z: np.ndarray, queries: np.ndarray) -> np.ndarray:
     return values
 
 
-def _vertex_z(tin: Any, snd: _Soundings, lines: _Constraints, opts: BuildOptions):
+def _line_vertex_z(snd: _Soundings, lines: _Constraints) -> np.ndarray:
+    """Z of the line vertices: their own, else (NaN: a 2-D line) the soundings' surface."""
+    z = np.array(lines.z, dtype=np.float64)
+    missing = np.flatnonzero(np.isnan(z))
+    z[missing] = _surface(snd.xy, snd.z, lines.xy[missing])
+    return z
+
+
+def _vertex_z(
+    tin: Any, snd: _Soundings, lines: _Constraints, opts: BuildOptions, line_z: np.ndarray
+):
+    """Z and source of every vertex of ``tin``; ``line_z`` is :func:`_line_vertex_z`."""
     n_snd = len(snd.z)
     n_input = tin.n_input
     z = np.empty(tin.n_vertices)
     z[:n_snd] = snd.z
-    z[n_snd:n_input] = lines.z
+    z[n_snd:n_input] = line_z
     source = np.empty(tin.n_vertices, dtype=np.uint8)
     source[:n_snd] = _SOURCE["sounding"]
     source[n_snd:n_input] = lines.source
     source[n_input:] = _SOURCE["steiner"]
-
-    missing = np.flatnonzero(np.isnan(z[:n_input]))
-    z[missing] = _surface(snd.xy, snd.z, tin.vertices[missing])
 
     added = np.arange(n_input, tin.n_vertices)
     if opts.steiner_z == "surface":

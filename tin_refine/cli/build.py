@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -263,19 +264,25 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         check=args.check,
     )
     read_seconds = time.perf_counter() - started
-    surface = build_tin(survey, options, progress=log.progress)
+    # The report's geodesic figures transform every input vertex to longitude and
+    # latitude; they need only the survey, so they run on the second core meanwhile.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        geodesic = pool.submit(geodesic_summary, survey)
+        surface = build_tin(survey, options, progress=log.progress)
 
-    log.progress("write", 0.0)
-    write_started = time.perf_counter()
-    for out in args.output:
-        write_tin(surface, out, overwrite=args.overwrite)
-    log.progress("write", 1.0)
+        log.progress("write", 0.0)
+        write_started = time.perf_counter()
+        for out in args.output:
+            write_tin(surface, out, overwrite=args.overwrite)
+        log.progress("write", 1.0)
+        write_seconds = time.perf_counter() - write_started
+        geodesic_figures = geodesic.result()
 
     summary = dict(surface.report)
     summary["timings"] = {
         "read": read_seconds,
         **summary["timings"],
-        "write": time.perf_counter() - write_started,
+        "write": write_seconds,
         "total_with_io": time.perf_counter() - started,
     }
     summary["inputs"] = {
@@ -288,7 +295,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.dem is not None:
         summary["dem"] = grid_cli.write_dem(surface, args, inputs)
         summary["outputs"] += summary["dem"]["outputs"]
-    summary["geodesic"] = geodesic_summary(survey)
+    summary["geodesic"] = geodesic_figures
     if args.report_html:
         from ..products.report import write_report_html
 
