@@ -304,7 +304,11 @@ def test_gpkg_bulk_and_gdal_paths_read_alike(both_paths) -> None:
         if wkb_a is not None:  # every geometry's WKB, as GDAL reads it back, byte for byte
             assert list(wkb_a) == list(wkb_b), layer
         for name, x, y in zip(meta_a["fields"], values_a, values_b):
-            if x.dtype.kind == "f":
+            if (layer, name) == ("triangles", "slope"):
+                # The bulk path's slope is the C library's atan2, the GDAL path's numpy's,
+                # whose SIMD kernel may differ in the last bit.
+                np.testing.assert_allclose(x, y, rtol=1e-12, atol=0)
+            elif x.dtype.kind == "f":
                 assert np.array_equal(bits(x), bits(y)), (layer, name)
             else:
                 assert list(x) == list(y), (layer, name)

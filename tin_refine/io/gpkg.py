@@ -43,7 +43,6 @@ import os
 import shutil
 import tempfile
 from collections.abc import Iterable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -275,11 +274,9 @@ def _empty_layers() -> list[VectorLayer]:
 
 
 def _fill_rows(path: Path, tin: SurfaceTin) -> None:
-    """Rows of all three layers into the empty tables GDAL made (``_core.gpkg_fill``).
-
-    Vertices and constraint edges first, while a second thread computes the triangle
-    figures with numpy (both release the GIL), then the triangles: two transactions.
-    """
+    """Rows of all three layers into the empty tables GDAL made (``_core.gpkg_fill``), in
+    one transaction. The triangle figures (:data:`TRIANGLE_FIELDS`) are computed by the
+    filler as it encodes each row, with :func:`triangle_attributes`' formulas."""
     from .. import _core
 
     source = _check_codes(tin.source, VERTEX_SOURCES, "vertex")
@@ -288,20 +285,14 @@ def _fill_rows(path: Path, tin: SurfaceTin) -> None:
     z = np.ascontiguousarray(tin.z, dtype=np.float64)
     triangles = np.ascontiguousarray(tin.triangles, dtype=np.int64).reshape(-1, 3)
     edges = np.ascontiguousarray(tin.constraint_edges, dtype=np.int64).reshape(-1, 2)
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        attributes = pool.submit(triangle_attributes, tin)
-        vertex_fields = [("z", z, None), ("depth", -z, None)]
-        vertex_fields.append(("source", source, list(VERTEX_SOURCES)))
-        layers = [
-            ("vertices", "points", None, vertex_fields),
-            ("constraint_edges", "segments", edges, [("kind", kind, list(LINE_KINDS))]),
-        ]
-        _core.gpkg_fill(str(path), vertices, z, layers)
-        fields = [
-            (name, np.ascontiguousarray(v, dtype=np.float64), None)
-            for name, v in attributes.result().items()
-        ]
-    _core.gpkg_fill(str(path), vertices, z, [("triangles", "triangles", triangles, fields)])
+    vertex_fields = [("z", z, None), ("depth", -z, None)]
+    vertex_fields.append(("source", source, list(VERTEX_SOURCES)))
+    layers = [
+        ("vertices", "points", None, vertex_fields),
+        ("constraint_edges", "segments", edges, [("kind", kind, list(LINE_KINDS))]),
+        ("triangles", "triangles", triangles, [(name, None, None) for name in TRIANGLE_FIELDS]),
+    ]
+    _core.gpkg_fill(str(path), vertices, z, layers)
 
 
 def write_gpkg(

@@ -12,21 +12,27 @@
 //!   triggers, which call GDAL's SQL functions `ST_MinX`, ... unknown to plain SQLite) and
 //!   puts them back, byte for byte as read from `sqlite_master`, at the end;
 //! * inserts the rows, `fid` 1, 2, ... numbered by SQLite (many rows per statement), and
-//!   geometry blobs byte for byte as GDAL writes them ([`blob`]), then packs the R-tree
-//!   from the features' boxes ([`rtree`]) instead of inserting into it row by row;
+//!   geometry blobs byte for byte as GDAL writes them ([`blob`]), encoded (with the
+//!   triangles' [`figures`]) on a second thread while SQLite inserts, then packs the
+//!   R-tree from the features' boxes ([`rtree`]) instead of inserting into it row by row;
 //! * sets `gpkg_contents` extent and `last_change` and `gpkg_ogr_contents.feature_count`
 //!   to what GDAL would have written.
 //!
+//! The file is rewritten with 64 KiB pages first (it holds only the schema then).
 //! Geometries are made from one vertex array: points (every vertex), triangles or
 //! segments (rows of vertex indices). No journal while loading: the file is a temporary
 //! one that the caller deletes if anything fails.
 
 pub mod blob;
+pub mod figures;
 pub mod rtree;
 
 use std::fmt;
 use std::path::Path;
+use std::sync::mpsc::sync_channel;
 use std::time::Instant;
+
+pub use figures::Figure;
 
 use rusqlite::{params, Connection, OptionalExtension};
 
@@ -92,19 +98,24 @@ pub enum Column<'a> {
         codes: &'a [u8],
         names: &'a [String],
     },
+    /// A `REAL` figure of each triangle ([`figures`]), computed while the rows are
+    /// encoded; triangle layers only.
+    Figure(Figure),
 }
 
 impl Column<'_> {
-    fn len(&self) -> usize {
+    /// Values the column brings, `None` for one computed per row.
+    fn len(&self) -> Option<usize> {
         match self {
-            Column::Real(v) => v.len(),
-            Column::Text { codes, .. } => codes.len(),
+            Column::Real(v) => Some(v.len()),
+            Column::Text { codes, .. } => Some(codes.len()),
+            Column::Figure(_) => None,
         }
     }
 
     fn sql_type(&self) -> &'static str {
         match self {
-            Column::Real(_) => "REAL",
+            Column::Real(_) | Column::Figure(_) => "REAL",
             Column::Text { .. } => "TEXT",
         }
     }
@@ -170,11 +181,14 @@ fn check_input(layer: &Layer, vertices: &Vertices) -> Result<()> {
     }
     let count = rows(layer, vertices);
     for (name, column) in &layer.columns {
-        if column.len() != count {
-            return bad(format!(
-                "{count} geometries but {} values of {name}",
-                column.len()
-            ));
+        match (column.len(), layer.geometry) {
+            (Some(len), _) if len != count => {
+                return bad(format!("{count} geometries but {len} values of {name}"));
+            }
+            (None, Geometry::Points | Geometry::Segments(_)) => {
+                return bad(format!("{name}: triangle figures need triangles"));
+            }
+            _ => {}
         }
         if let Column::Text { codes, names } = column {
             if let Some(i) = codes.iter().position(|&c| c as usize >= names.len()) {
@@ -319,34 +333,41 @@ fn insert_sql(table: &str, columns: &[String], rows: usize) -> String {
     )
 }
 
-fn insert_rows(
-    conn: &Connection,
-    layer: &Layer,
-    vertices: &Vertices,
-    target: &Target,
-) -> Result<([f64; 4], Vec<rtree::Cell>)> {
-    // No fid column: SQLite numbers the rows 1, 2, ... itself (the table is empty and its
-    // AUTOINCREMENT sequence unused, see `inspect`), appending each to the B-tree without
-    // first searching it for the key.
-    let mut columns = vec![quote(&target.geom_column)];
-    columns.extend(layer.columns.iter().map(|(n, _)| quote(n)));
-    let width = columns.len();
-    let n = rows(layer, vertices);
-    let mut batch = conn.prepare(&insert_sql(layer.table, &columns, BATCH.min(n.max(1))))?;
-    let mut single = conn.prepare(&insert_sql(layer.table, &columns, 1))?;
-    let mut extent = [
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    ];
-    let mut cells = Vec::with_capacity(if target.rtree.is_some() { n } else { 0 });
+/// Rows encoded ahead of SQLite: geometry blobs, boxes and triangle figures.
+struct Chunk {
+    /// The blobs of the rows one after another; row `k` ends at `ends[k]`.
+    blobs: Vec<u8>,
+    ends: Vec<usize>,
+    /// `[minx, maxx, miny, maxy]` of each row, for the extent and the R-tree.
+    boxes: Vec<[f64; 4]>,
+    /// [`figures::COUNT`] per row, when the layer has figure columns.
+    figures: Vec<f64>,
+}
+
+/// SQLite page size of the filled file (its largest).
+const PAGE_SIZE: u32 = 65536;
+
+/// Rows per [`Chunk`]: large enough that the channel costs nothing, small enough that a
+/// few chunks in flight hold little memory (4096 triangles: under a megabyte).
+const CHUNK_ROWS: usize = 4096;
+
+/// Chunks in flight between the encoding thread and SQLite.
+const CHUNKS_IN_FLIGHT: usize = 4;
+
+fn encode(layer: &Layer, vertices: &Vertices, srs: i32, rows: std::ops::Range<usize>) -> Chunk {
+    let with_figures = layer
+        .columns
+        .iter()
+        .any(|(_, c)| matches!(c, Column::Figure(_)));
+    let n = rows.len();
+    let mut chunk = Chunk {
+        blobs: Vec::with_capacity(n * blob::TRIANGLE_LEN),
+        ends: Vec::with_capacity(n),
+        boxes: Vec::with_capacity(n),
+        figures: Vec::with_capacity(if with_figures { n * figures::COUNT } else { 0 }),
+    };
     let mut geom = Vec::with_capacity(blob::TRIANGLE_LEN);
-    let srs = target.srs_id;
-    let whole = n - n % BATCH;
-    for i in 0..n {
-        let fid = i as i64 + 1;
-        // [minx, maxx, miny, maxy] of this row, for the extent and the R-tree.
+    for i in rows {
         let bbox = match layer.geometry {
             Geometry::Points => {
                 let p = vertices.xyz(i as u32);
@@ -357,6 +378,9 @@ fn insert_rows(
                 let [a, b, c] = t[i];
                 let corners = [vertices.xyz(a), vertices.xyz(b), vertices.xyz(c)];
                 blob::triangle(&mut geom, srs, &corners);
+                if with_figures {
+                    chunk.figures.extend(figures::figures(&corners));
+                }
                 let e = blob::envelope(&corners);
                 [e[0], e[1], e[2], e[3]]
             }
@@ -368,32 +392,99 @@ fn insert_rows(
                 [e[0], e[1], e[2], e[3]]
             }
         };
-        grow(&mut extent, bbox[0], bbox[2]);
-        grow(&mut extent, bbox[1], bbox[3]);
-        if target.rtree.is_some() {
-            cells.push(rtree::Cell::new(fid, bbox[0], bbox[1], bbox[2], bbox[3]));
-        }
-        // Full batches through the many-row statement, the tail row by row. Blobs and text
-        // are bound as copies (SQLITE_TRANSIENT), so one buffer serves every row.
-        let (stmt, base) = if i < whole {
-            (&mut batch, (i % BATCH) * width)
-        } else {
-            (&mut single, 0)
-        };
-        stmt.raw_bind_parameter(base + 1, &geom[..])?;
-        for (k, (_, column)) in layer.columns.iter().enumerate() {
-            let slot = base + k + 2;
-            match column {
-                Column::Real(v) => stmt.raw_bind_parameter(slot, v[i])?,
-                Column::Text { codes, names } => {
-                    stmt.raw_bind_parameter(slot, names[codes[i] as usize].as_str())?
+        chunk.blobs.extend_from_slice(&geom);
+        chunk.ends.push(chunk.blobs.len());
+        chunk.boxes.push(bbox);
+    }
+    chunk
+}
+
+fn insert_rows(
+    conn: &Connection,
+    layer: &Layer,
+    vertices: &Vertices,
+    target: &Target,
+) -> Result<([f64; 4], Vec<rtree::Cell>)> {
+    let n = rows(layer, vertices);
+    let srs = target.srs_id;
+    // A second thread encodes the blobs (and computes the triangle figures) while SQLite
+    // inserts the rows before them: on two cores the encoding then costs no time. If
+    // SQLite fails, the receiver goes and the encoder stops at its next send.
+    std::thread::scope(|scope| {
+        let (send, receive) = sync_channel::<Chunk>(CHUNKS_IN_FLIGHT);
+        scope.spawn(move || {
+            for start in (0..n).step_by(CHUNK_ROWS) {
+                let chunk = encode(layer, vertices, srs, start..n.min(start + CHUNK_ROWS));
+                if send.send(chunk).is_err() {
+                    break;
                 }
             }
-        }
-        if i >= whole || i % BATCH == BATCH - 1 {
-            stmt.raw_execute()?;
+        });
+        insert_chunks(conn, layer, target, n, receive.into_iter())
+    })
+}
+
+fn insert_chunks(
+    conn: &Connection,
+    layer: &Layer,
+    target: &Target,
+    n: usize,
+    chunks: impl Iterator<Item = Chunk>,
+) -> Result<([f64; 4], Vec<rtree::Cell>)> {
+    // No fid column: SQLite numbers the rows 1, 2, ... itself (the table is empty and its
+    // AUTOINCREMENT sequence unused, see `inspect`), appending each to the B-tree without
+    // first searching it for the key.
+    let mut columns = vec![quote(&target.geom_column)];
+    columns.extend(layer.columns.iter().map(|(n, _)| quote(n)));
+    let width = columns.len();
+    let mut batch = conn.prepare(&insert_sql(layer.table, &columns, BATCH.min(n.max(1))))?;
+    let mut single = conn.prepare(&insert_sql(layer.table, &columns, 1))?;
+    let mut extent = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    let mut cells = Vec::with_capacity(if target.rtree.is_some() { n } else { 0 });
+    let whole = n - n % BATCH;
+    let mut i = 0;
+    for chunk in chunks {
+        for (k, bbox) in chunk.boxes.iter().enumerate() {
+            let fid = i as i64 + 1;
+            grow(&mut extent, bbox[0], bbox[2]);
+            grow(&mut extent, bbox[1], bbox[3]);
+            if target.rtree.is_some() {
+                cells.push(rtree::Cell::new(fid, bbox[0], bbox[1], bbox[2], bbox[3]));
+            }
+            // Full batches through the many-row statement, the tail row by row. Blobs and
+            // text are bound as copies (SQLITE_TRANSIENT), so the chunk may go after.
+            let (stmt, base) = if i < whole {
+                (&mut batch, (i % BATCH) * width)
+            } else {
+                (&mut single, 0)
+            };
+            let start = if k == 0 { 0 } else { chunk.ends[k - 1] };
+            stmt.raw_bind_parameter(base + 1, &chunk.blobs[start..chunk.ends[k]])?;
+            for (c, (_, column)) in layer.columns.iter().enumerate() {
+                let slot = base + c + 2;
+                match column {
+                    Column::Real(v) => stmt.raw_bind_parameter(slot, v[i])?,
+                    Column::Text { codes, names } => {
+                        stmt.raw_bind_parameter(slot, names[codes[i] as usize].as_str())?
+                    }
+                    Column::Figure(f) => stmt.raw_bind_parameter(
+                        slot,
+                        chunk.figures[k * figures::COUNT + *f as usize],
+                    )?,
+                }
+            }
+            if i >= whole || i % BATCH == BATCH - 1 {
+                stmt.raw_execute()?;
+            }
+            i += 1;
         }
     }
+    debug_assert_eq!(i, n);
     Ok((extent, cells))
 }
 
@@ -466,6 +557,10 @@ pub fn fill(path: &Path, vertices: Vertices, layers: &[Layer]) -> Result<Vec<Fil
         check_input(layer, &vertices)?;
     }
     let conn = Connection::open(path)?;
+    // 64 KiB pages instead of GDAL's 4 KiB: a tenth fewer seconds for millions of rows
+    // (fewer pages to allocate, link and write). The schema GDAL wrote is a few pages, so
+    // rewriting it at the new size (VACUUM) costs milliseconds.
+    conn.execute_batch(&format!("PRAGMA page_size = {PAGE_SIZE}; VACUUM;"))?;
     // The file is a fresh temporary one: no other reader, nothing to roll back to.
     conn.execute_batch(
         "PRAGMA locking_mode = EXCLUSIVE; PRAGMA synchronous = OFF; \
@@ -533,14 +628,13 @@ mod tests {
                 tris.push([a, a + 31, a + 30]);
             }
         }
-        let area = vec![0.25; tris.len()];
         let codes: Vec<u8> = (0..tris.len()).map(|i| (i % 2) as u8).collect();
         let names = vec!["up".to_string(), "down".to_string()];
         let layer = Layer {
             table: "tri",
             geometry: Geometry::Triangles(&tris),
             columns: vec![
-                ("area", Column::Real(&area)),
+                ("area", Column::Figure(Figure::Area)),
                 (
                     "kind",
                     Column::Text {
@@ -566,6 +660,11 @@ mod tests {
             "Text(\"1-1682\")"
         );
         assert_eq!(one("SELECT kind FROM tri WHERE fid = 2"), "Text(\"down\")");
+        // The figure column, computed per row: every triangle is half a 1 x 0.5 cell.
+        assert_eq!(
+            one("SELECT min(area) || ' ' || max(area) FROM tri"),
+            "Text(\"0.25 0.25\")"
+        );
         assert_eq!(
             one("SELECT feature_count FROM gpkg_ogr_contents"),
             "Integer(1682)"
@@ -639,5 +738,19 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("3 geometries but 2 values of k"));
+        let layer = Layer {
+            table: "p",
+            geometry: Geometry::Points,
+            columns: vec![("slope", Column::Figure(Figure::Slope))],
+        };
+        let err = fill(
+            Path::new("/nonexistent/x.gpkg"),
+            Vertices { xy: &xy, z: &z },
+            &[layer],
+        );
+        assert!(err
+            .unwrap_err()
+            .to_string()
+            .contains("slope: triangle figures need triangles"));
     }
 }
