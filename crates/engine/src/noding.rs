@@ -20,7 +20,7 @@
 //! Candidate pairs come from a uniform grid over the segments, so the common case of no
 //! contact at all costs a few linear passes and a sort.
 
-use crate::hash::{fast_map_with_capacity, FastMap};
+use crate::hash::FastMap;
 use crate::predicates::orient2d;
 
 /// Detection/splitting rounds before giving up on rounding-induced crossings.
@@ -301,10 +301,19 @@ fn record_contact(found: &mut Contacts, pieces: &[Piece], ends: &[Ends], i: usiz
 /// otherwise make two or three crossing vertices an ulp apart, or a crossing vertex an ulp
 /// from the input point where a third segment ends, and the chain along each segment then
 /// steps backwards by an ulp between them.
+///
+/// Finds the vertex at (or within `snap` of) a crossing: the input points in a grid of
+/// buckets (one counting sort, about two points per bucket), the few vertices the noding
+/// makes in hash maps beside them.
+///
+/// Why not hash maps for all: they are built on the first crossing, and for a million
+/// soundings with a handful of crossing breaklines two million hash inserts cost 0.35 s,
+/// half the engine's time on such a survey; the counting sort costs a few milliseconds.
 struct PointIndex {
+    inputs: BucketGrid,
     at: FastMap<(u64, u64), u32>,
-    /// First vertex of each cell of side `snap`; the others follow through `next_in_cell`
-    /// (a list per cell without a heap allocation per vertex).
+    /// First added vertex of each cell of side `snap`; the others follow through
+    /// `next_in_cell` (indexed by vertex id − `n_input`).
     near: FastMap<(i64, i64), u32>,
     next_in_cell: Vec<u32>,
     snap: f64,
@@ -322,31 +331,123 @@ fn position_key(p: [f64; 2]) -> (u64, u64) {
     ((p[0] + 0.0).to_bits(), (p[1] + 0.0).to_bits())
 }
 
-impl PointIndex {
+/// Points sorted into square buckets over their bounding box.
+struct BucketGrid {
+    origin: [f64; 2],
+    inverse_size: f64,
+    columns: usize,
+    rows: usize,
+    /// Points of bucket `k` are `ids[start[k]..start[k + 1]]`, in increasing id order.
+    start: Vec<u32>,
+    ids: Vec<u32>,
+}
+
+impl BucketGrid {
     fn new(points: &[[f64; 2]]) -> Self {
-        let mut at = fast_map_with_capacity(points.len());
-        let mut magnitude = f64::MIN_POSITIVE;
-        for (i, &p) in points.iter().enumerate() {
-            at.entry(position_key(p)).or_insert(i as u32);
-            magnitude = magnitude.max(p[0].abs()).max(p[1].abs());
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in points {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
         }
-        let snap = SNAP_ULPS * f64::EPSILON * magnitude;
-        let mut index = PointIndex {
-            at,
-            near: fast_map_with_capacity(points.len()),
-            next_in_cell: Vec::with_capacity(points.len()),
-            snap,
-            n_input: points.len(),
+        let n = points.len().max(1) as f64;
+        let (width, height) = ((hi[0] - lo[0]).max(0.0), (hi[1] - lo[1]).max(0.0));
+        // About two points per bucket; a flat or empty box gets a row of buckets.
+        let area = width * height;
+        let mut size = if area > 0.0 {
+            (2.0 * area / n).sqrt()
+        } else {
+            (width.max(height) / n).max(f64::MIN_POSITIVE)
         };
-        for (i, &p) in points.iter().enumerate() {
-            index.register(i as u32, p);
+        // A long thin box would get a bucket per point along its length and more: at most
+        // about one bucket per point.
+        let count = |extent: f64, size: f64| ((extent / size) as usize).saturating_add(1);
+        while count(width, size).saturating_mul(count(height, size)) > points.len() + 16 {
+            size *= 2.0;
         }
-        index
+        let inverse_size = 1.0 / size;
+        let (columns, rows) = (count(width, size), count(height, size));
+        let mut grid = BucketGrid {
+            origin: if points.is_empty() { [0.0; 2] } else { lo },
+            inverse_size,
+            columns,
+            rows,
+            start: vec![0; columns * rows + 1],
+            ids: vec![0; points.len()],
+        };
+        let buckets: Vec<u32> = points.iter().map(|&p| grid.bucket(p) as u32).collect();
+        for &b in &buckets {
+            grid.start[b as usize + 1] += 1;
+        }
+        for k in 1..grid.start.len() {
+            grid.start[k] += grid.start[k - 1];
+        }
+        let mut fill = grid.start.clone();
+        for (i, &b) in buckets.iter().enumerate() {
+            grid.ids[fill[b as usize] as usize] = i as u32;
+            fill[b as usize] += 1;
+        }
+        grid
     }
 
-    /// Adds vertex `v` (the next id) at `x` to its cell.
-    fn register(&mut self, v: u32, x: [f64; 2]) {
-        debug_assert_eq!(v as usize, self.next_in_cell.len());
+    /// Column (or row) of a coordinate, clamped into the grid: monotone in `v`, so the
+    /// buckets of a window's corners bound the buckets of every point inside it.
+    #[inline]
+    fn slot(&self, v: f64, axis: usize, count: usize) -> usize {
+        let t = ((v - self.origin[axis]) * self.inverse_size).floor();
+        if t > 0.0 {
+            (t as usize).min(count - 1)
+        } else {
+            0
+        }
+    }
+
+    #[inline]
+    fn bucket(&self, p: [f64; 2]) -> usize {
+        self.slot(p[1], 1, self.rows) * self.columns + self.slot(p[0], 0, self.columns)
+    }
+
+    /// Calls `f` with every point id in the buckets meeting the box `x ± reach`.
+    fn for_each_near(&self, x: [f64; 2], reach: f64, mut f: impl FnMut(u32)) {
+        let (c0, c1) = (
+            self.slot(x[0] - reach, 0, self.columns),
+            self.slot(x[0] + reach, 0, self.columns),
+        );
+        let (r0, r1) = (
+            self.slot(x[1] - reach, 1, self.rows),
+            self.slot(x[1] + reach, 1, self.rows),
+        );
+        for r in r0..=r1 {
+            for c in c0..=c1 {
+                let k = r * self.columns + c;
+                for &i in &self.ids[self.start[k] as usize..self.start[k + 1] as usize] {
+                    f(i);
+                }
+            }
+        }
+    }
+}
+
+impl PointIndex {
+    fn new(points: &[[f64; 2]]) -> Self {
+        let magnitude = points
+            .iter()
+            .fold(f64::MIN_POSITIVE, |m, p| m.max(p[0].abs()).max(p[1].abs()));
+        PointIndex {
+            inputs: BucketGrid::new(points),
+            at: FastMap::default(),
+            near: FastMap::default(),
+            next_in_cell: Vec::new(),
+            snap: SNAP_ULPS * f64::EPSILON * magnitude,
+            n_input: points.len(),
+        }
+    }
+
+    /// Adds vertex `v` (the next id after the inputs and earlier added ones) at `x`.
+    fn register_added(&mut self, v: u32, x: [f64; 2]) {
+        debug_assert_eq!(v as usize, self.n_input + self.next_in_cell.len());
+        self.at.insert(position_key(x), v);
         let cell = self.cell(x);
         let head = self.near.entry(cell).or_insert(UNSEEN);
         self.next_in_cell.push(*head);
@@ -364,8 +465,29 @@ impl PointIndex {
         )
     }
 
-    /// A vertex within `snap` of `x` (in both axes), lowest index first.
-    fn snapped(&self, x: [f64; 2], points: &[[f64; 2]]) -> Option<u32> {
+    /// The input point exactly at `x` (the lowest id), else the lowest input within
+    /// `snap` of it (in both axes); `exact` says which.
+    fn input_near(&self, x: [f64; 2], points: &[[f64; 2]]) -> Option<(u32, bool)> {
+        let (mut exact, mut close): (Option<u32>, Option<u32>) = (None, None);
+        // Twice `snap`: the window's rounded corners still hold every point `is_close`
+        // accepts.
+        self.inputs.for_each_near(x, 2.0 * self.snap, |i| {
+            let p = points[i as usize];
+            if p[0] == x[0] && p[1] == x[1] {
+                exact = Some(exact.map_or(i, |e| e.min(i)));
+            } else if self.is_close(p, x) {
+                close = Some(close.map_or(i, |c| c.min(i)));
+            }
+        });
+        match (exact, close) {
+            (Some(e), _) => Some((e, true)),
+            (None, Some(c)) => Some((c, false)),
+            (None, None) => None,
+        }
+    }
+
+    /// The lowest added vertex within `snap` of `x` (in both axes).
+    fn added_near(&self, x: [f64; 2], points: &[[f64; 2]]) -> Option<u32> {
         let (cx, cy) = self.cell(x);
         let mut best: Option<u32> = None;
         for key in (cx - 1..=cx + 1).flat_map(|i| (cy - 1..=cy + 1).map(move |j| (i, j))) {
@@ -374,23 +496,32 @@ impl PointIndex {
                 if self.is_close(points[v as usize], x) && best.is_none_or(|b| v < b) {
                     best = Some(v);
                 }
-                v = self.next_in_cell[v as usize];
+                v = self.next_in_cell[v as usize - self.n_input];
             }
         }
         best
     }
 
-    /// The vertex at `x`, appended to `out.points` if there is none yet.
+    /// The vertex at `x`, appended to `out.points` if there is none yet: an input or added
+    /// vertex at exactly `x`, else the lowest-numbered vertex within `snap` of it (inputs
+    /// are numbered below added ones, and an added vertex never sits where another
+    /// vertex is).
     fn vertex_at(&mut self, x: [f64; 2], parents: [u32; 2], out: &mut NodingResult) -> u32 {
+        let input = self.input_near(x, &out.points);
+        if let Some((v, true)) = input {
+            return v;
+        }
         if let Some(&v) = self.at.get(&position_key(x)) {
             return v;
         }
-        if let Some(v) = self.snapped(x, &out.points) {
+        if let Some((v, false)) = input {
+            return v;
+        }
+        if let Some(v) = self.added_near(x, &out.points) {
             return v;
         }
         let v = out.points.len() as u32;
-        self.at.insert(position_key(x), v);
-        self.register(v, x);
+        self.register_added(v, x);
         out.points.push(x);
         out.vertex_parents
             .push([parents[0].min(parents[1]), parents[0].max(parents[1])]);
@@ -1178,6 +1309,33 @@ mod test {
     }
 
     proptest! {
+        #[test]
+        fn bucket_grid_finds_every_point_in_a_window(
+            points in prop::collection::vec(
+                ((0..8i32).prop_map(|v| 300_000.0 + v as f64 * 0.25), -1.0..3.0f64)
+                    .prop_map(|(x, y)| [x, y]),
+                0..60,
+            ),
+            flat in any::<bool>(),
+            x in [299_999.0..300_003.0f64, -2.0..4.0f64],
+            reach in prop::sample::select(vec![1e-9, 0.1, 0.3, 5.0]),
+        ) {
+            // Flat: every point on one line, the box of zero height.
+            let points: Vec<[f64; 2]> =
+                points.into_iter().map(|p| if flat { [p[0], 7.0] } else { p }).collect();
+            let grid = BucketGrid::new(&points);
+            let mut found = Vec::new();
+            grid.for_each_near(x, reach, |i| found.push(i));
+            for (i, p) in points.iter().enumerate() {
+                if (p[0] - x[0]).abs() <= reach && (p[1] - x[1]).abs() <= reach {
+                    prop_assert!(found.contains(&(i as u32)), "point {} missed", i);
+                }
+            }
+            found.sort_unstable();
+            found.dedup();
+            prop_assert!(found.iter().all(|&i| (i as usize) < points.len()));
+        }
+
         #[test]
         fn random_segments_are_noded_cleanly((points, segments) in random_input(0.0..1.0f64)) {
             let r = node_segments(&points, &segments);
