@@ -287,10 +287,11 @@ def _fill_rows(path: Path, tin: SurfaceTin) -> None:
     edges = np.ascontiguousarray(tin.constraint_edges, dtype=np.int64).reshape(-1, 2)
     vertex_fields = [("z", z, None), ("depth", -z, None)]
     vertex_fields.append(("source", source, list(VERTEX_SOURCES)))
+    # Triangles first: their R-tree, the largest, is then packed beside the other rows.
     layers = [
+        ("triangles", "triangles", triangles, [(name, None, None) for name in TRIANGLE_FIELDS]),
         ("vertices", "points", None, vertex_fields),
         ("constraint_edges", "segments", edges, [("kind", kind, list(LINE_KINDS))]),
-        ("triangles", "triangles", triangles, [(name, None, None) for name in TRIANGLE_FIELDS]),
     ]
     _core.gpkg_fill(str(path), vertices, z, layers)
 

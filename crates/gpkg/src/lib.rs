@@ -134,7 +134,8 @@ pub struct Filled {
     pub table: String,
     pub rows: usize,
     pub spatial_index: bool,
-    /// Seconds spent inserting the rows, and packing the R-tree.
+    /// Seconds spent inserting the rows, and storing the R-tree (with any wait for its
+    /// packing, which runs beside the next layers' rows).
     pub rows_seconds: f64,
     pub index_seconds: f64,
 }
@@ -488,7 +489,15 @@ fn insert_chunks(
     Ok((extent, cells))
 }
 
-fn fill_layer(conn: &Connection, layer: &Layer, vertices: &Vertices) -> Result<Filled> {
+/// A layer's R-tree to pack and store once the rows are in: its name and the rows' boxes.
+type PendingIndex = Option<(String, Vec<rtree::Cell>)>;
+
+/// The rows of one layer, its extent, count and triggers; the R-tree is left to the caller.
+fn fill_layer(
+    conn: &Connection,
+    layer: &Layer,
+    vertices: &Vertices,
+) -> Result<(Filled, PendingIndex)> {
     let target = inspect(conn, layer)?;
     for (name, _) in &target.triggers {
         conn.execute_batch(&format!("DROP TRIGGER {}", quote(name)))?;
@@ -504,11 +513,8 @@ fn fill_layer(conn: &Connection, layer: &Layer, vertices: &Vertices) -> Result<F
         )));
     }
     let rows_seconds = start.elapsed().as_secs_f64();
-    let start = Instant::now();
-    if let Some(name) = &target.rtree {
-        rtree::bulk_load(conn, name, cells)?;
-    }
-    let index_seconds = start.elapsed().as_secs_f64();
+    // The R-tree triggers fire on the feature table only: putting them back before the
+    // index is stored changes nothing, as no row is written after this.
     for (_, sql) in &target.triggers {
         conn.execute_batch(sql)?;
     }
@@ -540,13 +546,14 @@ fn fill_layer(conn: &Connection, layer: &Layer, vertices: &Vertices) -> Result<F
             params![n as i64, layer.table],
         )?;
     }
-    Ok(Filled {
+    let filled = Filled {
         table: layer.table.to_string(),
         rows: n,
         spatial_index: target.rtree.is_some(),
         rows_seconds,
-        index_seconds,
-    })
+        index_seconds: 0.0,
+    };
+    Ok((filled, target.rtree.map(|name| (name, cells))))
 }
 
 /// Fills the empty feature tables `layers` of the GeoPackage at `path` (see the crate
@@ -567,10 +574,31 @@ pub fn fill(path: &Path, vertices: Vertices, layers: &[Layer]) -> Result<Vec<Fil
          PRAGMA journal_mode = OFF; PRAGMA cache_size = -65536;",
     )?;
     let tx = conn.unchecked_transaction()?;
-    let filled = layers
-        .iter()
-        .map(|layer| fill_layer(&tx, layer, &vertices))
-        .collect::<Result<Vec<_>>>()?;
+    // Each layer's R-tree is packed on a thread of its own while SQLite inserts the next
+    // layer's rows, and stored at the end.
+    let filled = std::thread::scope(|scope| -> Result<Vec<Filled>> {
+        let mut filled = Vec::with_capacity(layers.len());
+        let mut packing = Vec::new();
+        for layer in layers {
+            let (done, index) = fill_layer(&tx, layer, &vertices)?;
+            if let Some((name, cells)) = index {
+                let size = rtree::node_size(&tx, &name)?;
+                packing.push((
+                    filled.len(),
+                    name,
+                    scope.spawn(move || rtree::plan(cells, size)),
+                ));
+            }
+            filled.push(done);
+        }
+        for (k, name, plan) in packing {
+            let start = Instant::now();
+            let plan = plan.join().expect("R-tree packing does not panic");
+            rtree::store(&tx, &name, plan)?;
+            filled[k].index_seconds = start.elapsed().as_secs_f64();
+        }
+        Ok(filled)
+    })?;
     tx.commit()?;
     conn.execute_batch("PRAGMA journal_mode = DELETE;")?;
     conn.close().map_err(|(_, e)| Error::Sqlite(e))?;

@@ -108,38 +108,47 @@ fn quote(name: &str) -> String {
     format!("\"{}\"", name.replace('"', "\"\""))
 }
 
-/// Fills the empty R-tree `rtree` (its name, e.g. `rtree_triangles_geom`) with `cells`
-/// (feature id and box), inside the caller's transaction. The virtual table must not have
-/// been used on this connection (its node cache would go stale).
-pub fn bulk_load(conn: &Connection, rtree: &str, mut cells: Vec<Cell>) -> rusqlite::Result<()> {
+/// The node size of the empty R-tree `rtree` (fixed when the table was created; the empty
+/// root shows it).
+pub fn node_size(conn: &Connection, rtree: &str) -> rusqlite::Result<usize> {
     let node_table = quote(&format!("{rtree}_node"));
-    let rowid_table = quote(&format!("{rtree}_rowid"));
-    let parent_table = quote(&format!("{rtree}_parent"));
-    // The node size is fixed when the table is created; the empty root shows it.
-    let node_size: i64 = conn.query_row(
+    let size: i64 = conn.query_row(
         &format!("SELECT length(data) FROM {node_table} WHERE nodeno = 1"),
         [],
         |r| r.get(0),
     )?;
-    let node_size = node_size as usize;
+    Ok(size as usize)
+}
+
+/// A packed R-tree, ready to store: SQL-free, so it can be made on another thread while
+/// SQLite inserts other rows.
+pub struct Plan {
+    /// (node number, blob), the root (node 1) last.
+    nodes: Vec<(i64, Vec<u8>)>,
+    /// Feature id -> leaf node (`_rowid`) and child -> parent node (`_parent`), sorted by
+    /// key: appending to a B-tree is several times faster than inserting at random places.
+    leaf_of: Vec<(i64, i64)>,
+    parent_of: Vec<(i64, i64)>,
+}
+
+/// Packs `cells` (feature id and box) by Sort-Tile-Recursive into nodes of `node_size`
+/// bytes ([`node_size`]).
+pub fn plan(mut cells: Vec<Cell>, node_size: usize) -> Plan {
     let cap = (node_size - 4) / CELL_BYTES;
+    let mut plan = Plan {
+        nodes: Vec::new(),
+        leaf_of: Vec::with_capacity(cells.len()),
+        parent_of: Vec::new(),
+    };
     if cells.is_empty() {
-        return Ok(());
+        return plan;
     }
-    let mut put_node = conn.prepare(&format!(
-        "INSERT OR REPLACE INTO {node_table}(nodeno, data) VALUES (?1, ?2)"
-    ))?;
-    // Row -> leaf node (`_rowid`) and child -> parent node (`_parent`), inserted in key
-    // order at the end: appending to a B-tree is several times faster than inserting into
-    // it at random places.
-    let mut leaf_of = Vec::with_capacity(cells.len());
-    let mut parent_of = Vec::new();
-    let mut link = |depth: u16, cells: &[Cell], node: i64| {
+    let link = |plan: &mut Plan, depth: u16, cells: &[Cell], node: i64| {
         let pairs = cells.iter().map(|c| (c.id, node));
         if depth == 0 {
-            leaf_of.extend(pairs);
+            plan.leaf_of.extend(pairs);
         } else {
-            parent_of.extend(pairs);
+            plan.parent_of.extend(pairs);
         }
     };
     // Root is node 1, the rest numbered from 2 as they are made, leaves first.
@@ -147,8 +156,8 @@ pub fn bulk_load(conn: &Connection, rtree: &str, mut cells: Vec<Cell>) -> rusqli
     let mut depth = 0u16;
     loop {
         if cells.len() <= cap {
-            put_node.execute(params![1i64, node_blob(&cells, depth, node_size)])?;
-            link(depth, &cells, 1);
+            plan.nodes.push((1, node_blob(&cells, depth, node_size)));
+            link(&mut plan, depth, &cells, 1);
             break;
         }
         let groups = str_groups(&mut cells, cap);
@@ -159,8 +168,8 @@ pub fn bulk_load(conn: &Connection, rtree: &str, mut cells: Vec<Cell>) -> rusqli
             start += len;
             let node = next_node;
             next_node += 1;
-            put_node.execute(params![node, node_blob(group, 0, node_size)])?;
-            link(depth, group, node);
+            plan.nodes.push((node, node_blob(group, 0, node_size)));
+            link(&mut plan, depth, group, node);
             upper.push(Cell {
                 bbox: union(group),
                 id: node,
@@ -169,11 +178,28 @@ pub fn bulk_load(conn: &Connection, rtree: &str, mut cells: Vec<Cell>) -> rusqli
         cells = upper;
         depth += 1;
     }
-    for (table, mut pairs, key, value) in [
-        (rowid_table, leaf_of, "rowid", "nodeno"),
-        (parent_table, parent_of, "nodeno", "parentnode"),
+    plan.leaf_of.sort_unstable();
+    plan.parent_of.sort_unstable();
+    plan
+}
+
+/// Writes `plan` into the empty R-tree `rtree` (its name, e.g. `rtree_triangles_geom`),
+/// inside the caller's transaction. The virtual table must not have been used on this
+/// connection (its node cache would go stale).
+pub fn store(conn: &Connection, rtree: &str, plan: Plan) -> rusqlite::Result<()> {
+    let node_table = quote(&format!("{rtree}_node"));
+    let rowid_table = quote(&format!("{rtree}_rowid"));
+    let parent_table = quote(&format!("{rtree}_parent"));
+    let mut put_node = conn.prepare(&format!(
+        "INSERT OR REPLACE INTO {node_table}(nodeno, data) VALUES (?1, ?2)"
+    ))?;
+    for (node, blob) in &plan.nodes {
+        put_node.execute(params![node, blob])?;
+    }
+    for (table, pairs, key, value) in [
+        (rowid_table, plan.leaf_of, "rowid", "nodeno"),
+        (parent_table, plan.parent_of, "nodeno", "parentnode"),
     ] {
-        pairs.sort_unstable();
         // Keys 1, 2, ... into the empty table (the feature ids in `_rowid`) are left for
         // SQLite to number: it appends without searching the B-tree for each key.
         let numbered = pairs.iter().enumerate().all(|(i, p)| p.0 == i as i64 + 1);
@@ -220,6 +246,12 @@ pub fn bulk_load(conn: &Connection, rtree: &str, mut cells: Vec<Cell>) -> rusqli
         }
     }
     Ok(())
+}
+
+/// [`plan`] and [`store`] in one go.
+pub fn bulk_load(conn: &Connection, rtree: &str, cells: Vec<Cell>) -> rusqlite::Result<()> {
+    let size = node_size(conn, rtree)?;
+    store(conn, rtree, plan(cells, size))
 }
 
 #[cfg(test)]
