@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+import tin_refine
 from tin_refine import InputError, kernels
 
 # --- brute forces (the definitions, written out) ---------------------------------------------
@@ -419,3 +420,19 @@ def test_input_errors_name_the_problem(call: Any, message: str) -> None:
 def test_input_error_is_a_value_error() -> None:
     with pytest.raises(ValueError):
         kernels.merge_close([[0, 0]], -1)
+
+
+def test_surface_values_are_delaunay_then_interpolate() -> None:
+    # Lattice points (cocircular, with duplicates) and queries on vertices, on edges,
+    # inside and beyond the hull, at UTM-sized coordinates.
+    rng = np.random.default_rng(3)
+    pts = rng.integers(0, 15, (300, 2)).astype(float) + [500_000.0, 4_000_000.0]
+    z = rng.normal(-10.0, 3.0, len(pts))
+    queries = rng.integers(-8, 46, (400, 2)).astype(float) * 0.5 + [500_000.0, 4_000_000.0]
+    tin = tin_refine.delaunay(pts)
+    expected, _ = kernels.interpolate(tin.vertices, tin.triangles, z, queries, outside="nearest")
+    got = kernels.surface_values(pts, z, queries)
+    assert np.isfinite(got).all()
+    np.testing.assert_array_equal(got.view(np.int64), expected.view(np.int64))
+    with pytest.raises(InputError, match="z must have shape"):
+        kernels.surface_values(pts, z[:-1], queries)

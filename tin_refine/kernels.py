@@ -215,6 +215,24 @@ def interpolate(
     return _call(_core.interpolate, verts, tris, zs, qs, outside)
 
 
+def surface_values(points: np.ndarray, z: np.ndarray, queries: np.ndarray) -> np.ndarray:
+    """Linear interpolation of ``z`` on the Delaunay TIN of ``points`` at each query;
+    outside its hull the value at the nearest point of the hull.
+
+    The same values, bit for bit, as :func:`tin_refine.delaunay` followed by
+    :func:`interpolate` with ``outside="nearest"``, several times faster for few queries on
+    a large TIN: the engine finds them by walking its mesh instead of building the output
+    arrays and a triangle grid.
+    """
+    pts = _coordinates(points, "points")
+    zs = _array(z, "z")
+    if zs.shape != (len(pts),):
+        raise InputError(f"z must have shape ({len(pts)},), one per point, got {zs.shape}")
+    zs = np.ascontiguousarray(zs, dtype=np.float64)
+    qs = _coordinates(queries, "queries")
+    return _call(_core.delaunay_values, pts, zs, qs)
+
+
 def grid_tin(
     vertices: np.ndarray,
     triangles: np.ndarray,

@@ -322,9 +322,7 @@ def _surface(xy: np.ndarray, z: np.ndarray, queries: np.ndarray) -> np.ndarray:
     at the nearest point of the hull."""
     if len(queries) == 0:
         return np.empty(0)
-    dt = api.delaunay(xy)
-    values, _ = kernels.interpolate(dt.vertices, dt.triangles, z, queries, outside="nearest")
-    return values
+    return kernels.surface_values(xy, z, queries)
 
 
 def _line_vertex_z(snd: _Soundings, lines: _Constraints) -> np.ndarray:

@@ -4,6 +4,8 @@
 use crate::error::Error;
 use crate::etcm::{split_units, BudgetExceeded, Method, RefineStats, Refiner, Units};
 use crate::input::check_input;
+use crate::insert::{locate, Location as Walked};
+use crate::interp::{interpolate, value_in, Location as At, Outside as InterpOutside};
 use crate::mesh::EMPTY;
 use crate::noding::node_segments;
 use crate::order::{dedupe_and_order, PointOrder};
@@ -258,4 +260,127 @@ fn input_of_split(split: &Units, nonzero_input: &[u32], unit: u32) -> u32 {
 /// Plain Delaunay triangulation (no segments).
 pub fn delaunay(points: &[[f64; 2]]) -> Result<Conformed, Error> {
     conforming_delaunay(points, &[], &Options::default())
+}
+
+/// Linear interpolation of `z` (one value per point) on the Delaunay triangulation of
+/// `points`, at each query; outside the hull the value at the nearest point of the hull.
+///
+/// The same values, bit for bit, as [`delaunay`] followed by [`interpolate`] with
+/// `Outside::Nearest`, without the output arrays or the triangle grid that
+/// `interpolate` builds: queries are found by walking the mesh from the previous one.
+/// For a few thousand breakline vertices on a TIN of a million soundings the grid cost
+/// as much as the triangulation. Queries outside the hull go to `interpolate` after all.
+pub fn delaunay_values(
+    points: &[[f64; 2]],
+    z: &[f64],
+    queries: &[[f64; 2]],
+) -> Result<Vec<f64>, Error> {
+    assert_eq!(z.len(), points.len(), "one z per point");
+    check_input(points, &[])?;
+    let PointOrder { order, .. } = dedupe_and_order(points);
+    let coords: Vec<[f64; 2]> = order.iter().map(|&i| points[i as usize]).collect();
+    let tri = Triangulation::in_given_order(coords)?;
+    // Values are computed with the input numbering and the mesh's corner order, as the
+    // output of `delaunay` has them, so that they match `interpolate` on it exactly.
+    let corners = |t: u32| tri.mesh.corners(t).map(|v| order[v as usize]);
+    let mut values = vec![f64::NAN; queries.len()];
+    let mut outside = Vec::new();
+    let mut hint = tri.inserter.hint;
+    for (q, &p) in queries.iter().enumerate() {
+        values[q] = match locate(&tri.mesh, hint, p) {
+            Walked::Inside(t) => {
+                hint = t;
+                value_in(points, z, corners(t), At::Interior, p)
+            }
+            Walked::OnEdge(e) => {
+                hint = e / 3;
+                value_in(points, z, corners(e / 3), At::Edge((e % 3) as usize), p)
+            }
+            Walked::OnVertex(v) => z[order[v as usize] as usize],
+            Walked::Outside(_) => {
+                outside.push(q);
+                continue;
+            }
+        };
+    }
+    if !outside.is_empty() {
+        let triangles: Vec<[u32; 3]> = tri
+            .mesh
+            .real_triangles()
+            .map(|c| c.map(|v| order[v as usize]))
+            .collect();
+        let beyond: Vec<[f64; 2]> = outside.iter().map(|&q| queries[q]).collect();
+        let (found, _) = interpolate(points, &triangles, z, &beyond, InterpOutside::Nearest);
+        for (&q, v) in outside.iter().zip(found) {
+            values[q] = v;
+        }
+    }
+    Ok(values)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The definition: the plain triangulation, then the grid interpolation on it.
+    fn reference(points: &[[f64; 2]], z: &[f64], queries: &[[f64; 2]]) -> Vec<f64> {
+        let d = delaunay(points).unwrap();
+        interpolate(
+            &d.vertices,
+            &d.triangles,
+            z,
+            queries,
+            InterpOutside::Nearest,
+        )
+        .0
+    }
+
+    fn same_bits(a: &[f64], b: &[f64]) -> bool {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+    }
+
+    proptest! {
+        #[test]
+        fn walked_values_are_the_grid_interpolation(
+            // Integer lattice (cocircular points, queries on vertices and edges) near UTM
+            // coordinates, with duplicates.
+            points in prop::collection::vec((0..12i32, 0..12i32), 3..80),
+            queries in prop::collection::vec((-6..30i32, -6..30i32), 1..60),
+            seed in 0..1000u32,
+        ) {
+            let at = |(x, y): (i32, i32), s: f64| [500_000.0 + x as f64 * s, 4_000_000.0 + y as f64 * s];
+            let pts: Vec<[f64; 2]> = points.iter().map(|&p| at(p, 1.0)).collect();
+            let qs: Vec<[f64; 2]> = queries.iter().map(|&q| at(q, 0.5)).collect();
+            let z: Vec<f64> = (0..pts.len()).map(|i| ((i as u32 * 7919 + seed) % 101) as f64 * 0.37 - 9.0).collect();
+            match delaunay(&pts) {
+                Err(_) => prop_assert!(delaunay_values(&pts, &z, &qs).is_err()),
+                Ok(_) => {
+                    let walked = delaunay_values(&pts, &z, &qs).unwrap();
+                    prop_assert!(same_bits(&walked, &reference(&pts, &z, &qs)));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn random_points_and_queries_inside_and_out() {
+        let mut state = 12345u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let pts: Vec<[f64; 2]> = (0..2000)
+            .map(|_| [360_000.0 + next() * 500.0, 4_240_000.0 + next() * 500.0])
+            .collect();
+        let z: Vec<f64> = (0..pts.len()).map(|_| -30.0 * next()).collect();
+        let qs: Vec<[f64; 2]> = (0..500)
+            .map(|_| [359_900.0 + next() * 700.0, 4_239_900.0 + next() * 700.0])
+            .collect();
+        let walked = delaunay_values(&pts, &z, &qs).unwrap();
+        assert!(walked.iter().all(|v| v.is_finite()));
+        assert!(same_bits(&walked, &reference(&pts, &z, &qs)));
+    }
 }

@@ -326,25 +326,37 @@ impl<'a> Locator<'a> {
 
     /// The linear interpolant of `z` at `p`, which lies in triangle `t` at `loc`.
     pub fn value(&self, z: &[f64], t: u32, loc: Location, p: [f64; 2]) -> f64 {
-        let tri = self.triangles[t as usize];
-        match loc {
-            Location::Vertex(k) => z[tri[k] as usize],
-            Location::Edge(k) => {
-                let (u, v) = (tri[k], tri[(k + 1) % 3]);
-                along_edge(self.vertices, z, u, v, p).1
-            }
-            Location::Interior => {
-                // Barycentric coordinates from corner a, in a frame at a: the differences of
-                // nearby UTM coordinates are exact, the products stay small.
-                let [a, b, c] = tri.map(|v| self.vertices[v as usize]);
-                let [za, zb, zc] = tri.map(|v| z[v as usize]);
-                let sub = |q: [f64; 2]| [q[0] - a[0], q[1] - a[1]];
-                let cross = |u: [f64; 2], v: [f64; 2]| u[0] * v[1] - u[1] * v[0];
-                let (ab, ac, ap) = (sub(b), sub(c), sub(p));
-                let det = cross(ab, ac);
-                let (wb, wc) = (cross(ap, ac) / det, cross(ab, ap) / det);
-                za + wb * (zb - za) + wc * (zc - za)
-            }
+        value_in(self.vertices, z, self.triangles[t as usize], loc, p)
+    }
+}
+
+/// The linear interpolant of `z` at `p`, which lies in the triangle of corners `tri` at
+/// `loc`: a vertex's own value, on an edge the value along that edge alone, inside from
+/// barycentric coordinates taken at the first corner.
+pub fn value_in(
+    vertices: &[[f64; 2]],
+    z: &[f64],
+    tri: [u32; 3],
+    loc: Location,
+    p: [f64; 2],
+) -> f64 {
+    match loc {
+        Location::Vertex(k) => z[tri[k] as usize],
+        Location::Edge(k) => {
+            let (u, v) = (tri[k], tri[(k + 1) % 3]);
+            along_edge(vertices, z, u, v, p).1
+        }
+        Location::Interior => {
+            // Barycentric coordinates from corner a, in a frame at a: the differences of
+            // nearby UTM coordinates are exact, the products stay small.
+            let [a, b, c] = tri.map(|v| vertices[v as usize]);
+            let [za, zb, zc] = tri.map(|v| z[v as usize]);
+            let sub = |q: [f64; 2]| [q[0] - a[0], q[1] - a[1]];
+            let cross = |u: [f64; 2], v: [f64; 2]| u[0] * v[1] - u[1] * v[0];
+            let (ab, ac, ap) = (sub(b), sub(c), sub(p));
+            let det = cross(ab, ac);
+            let (wb, wc) = (cross(ap, ac) / det, cross(ab, ap) / det);
+            za + wb * (zb - za) + wc * (zc - za)
         }
     }
 }

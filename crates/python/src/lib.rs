@@ -360,6 +360,33 @@ fn check_vertex_refs(tris: &[[u32; 3]], n_vertices: usize) -> PyResult<()> {
     }
 }
 
+/// delaunay_values(points, z, queries) -> values: linear interpolation of z on the
+/// Delaunay TIN of points, nearest hull value outside (tin_engine::conform::delaunay_values).
+#[pyfunction]
+fn delaunay_values<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    z: PyReadonlyArray1<'py, f64>,
+    queries: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let pts = borrow_rows::<2, f64>(&points)?;
+    let zs = z
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("z must be C-contiguous"))?;
+    let qs = borrow_rows::<2, f64>(&queries)?;
+    if zs.len() != pts.len() {
+        return Err(PyValueError::new_err(format!(
+            "z has {} values for {} points",
+            zs.len(),
+            pts.len()
+        )));
+    }
+    let values = py
+        .detach(|| tin_engine::conform::delaunay_values(pts, zs, qs))
+        .map_err(EngineError)?;
+    Ok(values.into_pyarray(py))
+}
+
 /// quality_summary(vertices, triangles) -> (n, aar_mean, aar_min, min_angle, mean_min_angle)
 /// or None for no triangles.
 #[pyfunction]
@@ -718,6 +745,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(conforming_delaunay, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add_function(wrap_pyfunction!(quality_summary, m)?)?;
+    m.add_function(wrap_pyfunction!(delaunay_values, m)?)?;
     m.add_function(wrap_pyfunction!(merge_close, m)?)?;
     m.add_function(wrap_pyfunction!(nearest_within, m)?)?;
     m.add_function(wrap_pyfunction!(triangle_regions, m)?)?;
