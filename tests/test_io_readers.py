@@ -601,6 +601,31 @@ def test_two_utm_zones_noted() -> None:
     assert crs_io.geodesic_summary(survey)["utm_zones"] == [17, 18]
 
 
+@pytest.mark.parametrize("width", [500.0, 300_000.0])
+def test_cheap_lonlat_box_holds_the_exact_extent(width: float) -> None:
+    # Projected soundings (UTM 18N): the box from the bounding box's boundary contains the
+    # extent of every vertex; 600 km wide spans zones 17-19, 1 km wide one zone.
+    rng = np.random.default_rng(2)
+    xy = rng.uniform([500_000.0 - width, 4_200_000.0], [500_000.0 + width, 4_300_000.0], (5000, 2))
+    points = Points(
+        xy=xy, z=np.zeros(len(xy)), fid=np.arange(len(xy)), source="m", crs="EPSG:32618"
+    )
+    crs_of = {id(points): pyproj.CRS.from_user_input("EPSG:32618")}
+    exact = crs_io._lonlat_extent([points], crs_of, exact=True)
+    cheap = crs_io._lonlat_extent([points], crs_of, exact=False)
+    assert cheap[0] <= exact[0] and cheap[1] <= exact[1]
+    assert cheap[2] >= exact[2] and cheap[3] >= exact[3]
+    # Larger only by what the box's corners hold beyond the vertices (random points).
+    assert np.allclose(cheap, exact, atol=0.05)
+    survey = crs_io.to_working_crs([points], [])
+    zones = crs_io.utm_zones(exact)
+    noted = [note for note in survey.notes if "spans UTM zones" in note]
+    if len(zones) > 1:  # named from the exact extent
+        assert noted and f"spans UTM zones {', '.join(map(str, zones))};" in noted[0]
+    else:
+        assert not noted
+
+
 def test_geodesic_area_of_a_known_square() -> None:
     # A 10 km square in UTM 18N: its geodesic area is within 0.1 % of 1e8 m² (scale ~0.9996).
     square = np.array(

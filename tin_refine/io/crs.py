@@ -35,7 +35,13 @@ def to_working_crs(soundings: list[Points], lines: list[Lines], crs: str | None 
         raise SurveyError("no soundings given")
     crs_of = {id(item): _parse_crs(item) for item in inputs}
     notes: list[str] = []
-    lonlat_extent = _lonlat_extent(inputs, crs_of)
+    # The extent picks the UTM zone only for geographic soundings without --crs; otherwise
+    # it only says whether the data spans several zones, and a cheap box around it does
+    # (the exact extent is computed when that box spans several).
+    pick_zone = crs is None and not crs_of[id(soundings[0])].is_projected
+    lonlat_extent = _lonlat_extent(inputs, crs_of, exact=pick_zone)
+    if not pick_zone and len(utm_zones(lonlat_extent)) > 1:
+        lonlat_extent = _lonlat_extent(inputs, crs_of, exact=True)
     if crs is not None:
         target = _parse_user_crs(crs)
     elif crs_of[id(soundings[0])].is_projected:
@@ -199,9 +205,24 @@ def _parse_user_crs(crs: str) -> Any:
     return target
 
 
-def _lonlat_extent(inputs: list[Input], crs_of: dict[int, Any]) -> tuple[float, ...]:
+#: Points per side of a projected bounding box for :func:`_lonlat_extent`'s cheap box,
+#: and the margin (degrees, about a centimetre) that covers the sampling between them.
+_BOX_SAMPLES = 64
+_BOX_MARGIN = 1e-7
+
+
+def _lonlat_extent(
+    inputs: list[Input], crs_of: dict[int, Any], *, exact: bool = True
+) -> tuple[float, ...]:
     """(west, south, east, north) of every input in degrees on its own datum (the datum
-    shift is far below what choosing a UTM zone needs)."""
+    shift is far below what choosing a UTM zone needs).
+
+    Not ``exact``: for projected inputs, the longitudes and latitudes of the boundary of
+    their projected bounding box (sampled, plus a margin) instead of every vertex. That
+    box contains the vertices' extent: a coordinate of a smooth invertible map has no
+    extreme inside a region, only on its boundary. A million soundings then cost nothing
+    instead of a tenth of a second.
+    """
     import pyproj
 
     boxes = []
@@ -212,7 +233,14 @@ def _lonlat_extent(inputs: list[Input], crs_of: dict[int, Any]) -> tuple[float, 
         x, y = item.xy[:, 0], item.xy[:, 1]
         if not source.is_geographic:
             to_lonlat = pyproj.Transformer.from_crs(source, source.geodetic_crs, always_xy=True)
+            if not exact:
+                x, y = _box_boundary(x, y)
             x, y = to_lonlat.transform(x, y)
+            if not exact:
+                if not (np.isfinite(x).all() and np.isfinite(y).all()):
+                    return _lonlat_extent(inputs, crs_of, exact=True)
+                x = np.array([x.min() - _BOX_MARGIN, x.max() + _BOX_MARGIN])
+                y = np.array([y.min() - _BOX_MARGIN, y.max() + _BOX_MARGIN])
         boxes.append((np.nanmin(x), np.nanmin(y), np.nanmax(x), np.nanmax(y)))
     box = np.asarray(boxes, dtype=np.float64)
     return (
@@ -221,6 +249,16 @@ def _lonlat_extent(inputs: list[Input], crs_of: dict[int, Any]) -> tuple[float, 
         float(box[:, 2].max()),
         float(box[:, 3].max()),
     )
+
+
+def _box_boundary(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points along the boundary of the bounding box of (x, y), corners included."""
+    x0, x1, y0, y1 = np.nanmin(x), np.nanmax(x), np.nanmin(y), np.nanmax(y)
+    t = np.linspace(0.0, 1.0, _BOX_SAMPLES)
+    along_x, along_y = x0 + t * (x1 - x0), y0 + t * (y1 - y0)
+    bx = np.concatenate([along_x, along_x, np.full_like(t, x0), np.full_like(t, x1)])
+    by = np.concatenate([np.full_like(t, y0), np.full_like(t, y1), along_y, along_y])
+    return bx, by
 
 
 def _transform(item: Input, transformer: Any, label: str | None) -> Input:
