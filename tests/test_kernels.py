@@ -186,6 +186,21 @@ def test_merge_close_accepts_fortran_order_and_integers() -> None:
     assert kernels.merge_close(xy, 1).tolist() == [0, 1, 0, 1]
 
 
+@given(point_arrays, tolerances)
+def test_crowded_is_the_definition_and_merges_alike(xy: np.ndarray, tol: float) -> None:
+    mask = kernels.crowded(xy, tol)
+    assert mask.dtype == bool and mask.shape == (len(xy),)
+    if len(xy):
+        d2, same = pair_d2(xy, xy)
+        close = within(d2, same, tol) & ~np.eye(len(xy), dtype=bool)
+        np.testing.assert_array_equal(mask, close.any(axis=1))
+    # merge_close of the crowded points alone, spread back, is merge_close of all.
+    picked = np.flatnonzero(mask)
+    spread = np.arange(len(xy))
+    spread[picked] = picked[kernels.merge_close(xy[picked], tol)]
+    np.testing.assert_array_equal(spread, kernels.merge_close(xy, tol))
+
+
 # --- nearest_within --------------------------------------------------------------------------
 
 

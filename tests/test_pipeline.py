@@ -79,6 +79,34 @@ def test_merge_rules(rule, expected):
         assert tuple(s.vertices[near[0]]) == tuple(kept)
 
 
+@pytest.mark.parametrize("rule", ["shoal", "deep", "mean", "first"])
+def test_merge_of_crowded_soundings_is_the_merge_of_all(rule):
+    # Survey-like soundings with repeats within the tolerance: the pipeline clusters only
+    # the crowded ones; the reference clusters every sounding in the rule's order.
+    from tin_refine import kernels
+    from tin_refine.pipeline import _merge_soundings
+
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(0.0, 50.0, (3000, 2))
+    repeat = rng.choice(len(xy), 400)
+    xy = np.vstack([xy, xy[repeat] + rng.uniform(-0.006, 0.006, (400, 2))]) + [4e5, 4.2e6]
+    z = np.round(rng.uniform(-30.0, -5.0, len(xy)), 2)
+    snd = _merge_soundings(_survey(xy_z=(xy, z)), BuildOptions(merge_rule=rule))
+    key = {"shoal": -z, "deep": z}.get(rule, np.zeros_like(z))
+    order = np.argsort(key, kind="stable")
+    cluster_of = np.empty(len(z), dtype=np.int64)
+    cluster_of[order] = order[kernels.merge_close(xy[order], 0.01)]
+    leaders = np.flatnonzero(cluster_of == np.arange(len(z)))
+    assert snd.n_merged == len(z) - len(leaders) > 300
+    np.testing.assert_array_equal(snd.xy, xy[leaders])
+    if rule == "mean":
+        sums = np.bincount(np.searchsorted(leaders, cluster_of), weights=z)
+        counts = np.bincount(np.searchsorted(leaders, cluster_of))
+        np.testing.assert_array_equal(snd.z, sums / counts)
+    else:
+        np.testing.assert_array_equal(snd.z, z[leaders])
+
+
 def test_zero_tolerance_merges_only_exact_duplicates():
     xy, z = _grid_soundings()
     xy = np.concatenate([xy, xy[:3], xy[3:4] + 1e-6])

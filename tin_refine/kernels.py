@@ -135,6 +135,21 @@ def merge_close(xy: np.ndarray, tol: float) -> np.ndarray:
     return _call(_core.merge_close, pts, _tolerance(tol))
 
 
+def crowded(xy: np.ndarray, tol: float) -> np.ndarray:
+    """Which points have another point within ``tol`` (``tol == 0``: at the same place).
+
+    Only these take part in :func:`merge_close`: the others lead themselves, and
+    ``merge_close`` of the crowded points alone, in their order, gives each the leader it
+    gets among all points. One linear pass, no hashing.
+
+    Returns
+    -------
+    (N,) bool array.
+    """
+    pts = _coordinates(xy, "xy")
+    return _call(_core.crowded, pts, _tolerance(tol))
+
+
 def nearest_within(ref_xy: np.ndarray, query_xy: np.ndarray, tol: float) -> np.ndarray:
     """For each query, the index of the nearest reference point within ``tol``, or -1.
 

@@ -200,17 +200,17 @@ def _merge_soundings(survey: Survey, opts: BuildOptions) -> _Soundings:
     xy = np.concatenate([np.asarray(p.xy, dtype=np.float64) for p in survey.soundings])
     z = np.concatenate([np.asarray(p.z, dtype=np.float64) for p in survey.soundings])
     n = len(z)
+    # Only soundings with another within the tolerance can merge (kernels.crowded): the
+    # leader clustering runs on those alone, which for survey data is a handful.
+    order = np.flatnonzero(kernels.crowded(xy, opts.merge_tolerance))
     # Leaders are created in this order, so the first of a cluster in it survives.
     if opts.merge_rule == "shoal":
-        order = np.argsort(-z, kind="stable")
+        order = order[np.argsort(-z[order], kind="stable")]
     elif opts.merge_rule == "deep":
-        order = np.argsort(z, kind="stable")
-    else:
-        order = np.arange(n)
+        order = order[np.argsort(z[order], kind="stable")]
     leader_sorted = kernels.merge_close(np.ascontiguousarray(xy[order]), opts.merge_tolerance)
-    leader = order[leader_sorted]  # leader of each point of `order`, as an original index
-    cluster_of = np.empty(n, dtype=np.int64)
-    cluster_of[order] = leader
+    cluster_of = np.arange(n)
+    cluster_of[order] = order[leader_sorted]  # leader of each point, as an original index
     leaders = np.flatnonzero(cluster_of == np.arange(n))  # kept, in input order
     kept_z = z[leaders]
     if opts.merge_rule == "mean":

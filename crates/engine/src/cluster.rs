@@ -13,6 +13,7 @@
 //! `reach` a hair more than `tol`): cell numbering is monotone in the coordinate, so every
 //! point within `tol` lies in that window whatever the rounding.
 
+use crate::buckets::BucketGrid;
 use crate::hash::{fast_map_with_capacity, FastMap};
 
 /// Squared distance, evaluated as the documented formula (Rust never fuses `a*b + c`).
@@ -158,6 +159,57 @@ pub fn merge_close(points: &[[f64; 2]], tol: f64) -> Vec<u32> {
     leader
 }
 
+/// Which points have another point within `tol` (see [`within`]; `tol == 0`: another at
+/// the same position).
+///
+/// Only these take part in [`merge_close`]: a point with no other within `tol` leads
+/// itself and is within `tol` of no leader, so `merge_close` of the crowded points alone,
+/// in their relative order, gives every point the leader it gets among all. For survey
+/// soundings at a centimetre tolerance that is a handful of points, and this linear pass
+/// (a bucket grid, no hashing) replaces a hash look-up per sounding in random order.
+///
+/// # Panics
+/// If `tol` is negative, NaN or infinite, or there are `u32::MAX` points or more.
+pub fn crowded(points: &[[f64; 2]], tol: f64) -> Vec<bool> {
+    check_tol(tol);
+    check_len(points.len());
+    let mut out = vec![false; points.len()];
+    if tol == 0.0 {
+        let mut order: Vec<((u64, u64), u32)> = points
+            .iter()
+            .enumerate()
+            .map(|(i, &p)| (position_key(p), i as u32))
+            .collect();
+        order.sort_unstable();
+        for pair in order.windows(2) {
+            if pair[0].0 == pair[1].0 {
+                out[pair[0].1 as usize] = true;
+                out[pair[1].1 as usize] = true;
+            }
+        }
+        return out;
+    }
+    // Non-finite points are within `tol` of nothing; they stay out of the grid's box.
+    let finite: Vec<u32> = (0..points.len() as u32)
+        .filter(|&i| points[i as usize].iter().all(|v| v.is_finite()))
+        .collect();
+    let coords: Vec<[f64; 2]> = finite.iter().map(|&i| points[i as usize]).collect();
+    let reach = Cells::new(tol).reach;
+    let grid = BucketGrid::new(&coords, 2.0 * reach);
+    for (k, &p) in coords.iter().enumerate() {
+        if out[finite[k] as usize] {
+            continue;
+        }
+        grid.for_each_near(p, reach, |j| {
+            if j as usize != k && within(p, coords[j as usize], tol) {
+                out[finite[k] as usize] = true;
+                out[finite[j as usize] as usize] = true;
+            }
+        });
+    }
+    out
+}
+
 fn merge_exact(points: &[[f64; 2]]) -> Vec<u32> {
     let mut first: FastMap<(u64, u64), u32> = fast_map_with_capacity(points.len());
     points
@@ -243,6 +295,27 @@ pub fn nearest_within(reference: &[[f64; 2]], queries: &[[f64; 2]], tol: f64) ->
 mod test {
     use super::*;
     use proptest::prelude::*;
+
+    /// The definition: another point within `tol`, checked against every point.
+    fn brute_crowded(points: &[[f64; 2]], tol: f64) -> Vec<bool> {
+        (0..points.len())
+            .map(|i| (0..points.len()).any(|j| j != i && within(points[i], points[j], tol)))
+            .collect()
+    }
+
+    /// merge_close of the crowded points alone, spread back: the claim in `crowded`.
+    fn merge_through_crowded(points: &[[f64; 2]], tol: f64) -> Vec<u32> {
+        let mask = crowded(points, tol);
+        let picked: Vec<u32> = (0..points.len() as u32)
+            .filter(|&i| mask[i as usize])
+            .collect();
+        let sub: Vec<[f64; 2]> = picked.iter().map(|&i| points[i as usize]).collect();
+        let mut out: Vec<u32> = (0..points.len() as u32).collect();
+        for (k, l) in merge_close(&sub, tol).into_iter().enumerate() {
+            out[picked[k] as usize] = picked[l as usize];
+        }
+        out
+    }
 
     /// The definition, point by point, against every earlier leader.
     fn brute_merge(points: &[[f64; 2]], tol: f64) -> Vec<u32> {
@@ -384,6 +457,25 @@ mod test {
                     prop_assert!(!within(points[a], points[b], tol), "leaders {} and {}", a, b);
                 }
             }
+        }
+
+        #[test]
+        fn crowded_is_the_definition_and_merges_alike(points in coordinates(), tol in tolerance()) {
+            prop_assert_eq!(crowded(&points, tol), brute_crowded(&points, tol));
+            prop_assert_eq!(merge_through_crowded(&points, tol), merge_close(&points, tol));
+        }
+
+        #[test]
+        fn crowded_near_utm_merges_alike(
+            offsets in prop::collection::vec([0..40i32, 0..40i32], 0..120),
+            tol in prop_oneof![Just(0.0), Just(0.01), Just(0.02), 0.001..0.05f64],
+        ) {
+            let points: Vec<[f64; 2]> = offsets
+                .iter()
+                .map(|o| [512_345.67 + o[0] as f64 * 0.005, 5_012_345.67 + o[1] as f64 * 0.005])
+                .collect();
+            prop_assert_eq!(crowded(&points, tol), brute_crowded(&points, tol));
+            prop_assert_eq!(merge_through_crowded(&points, tol), merge_close(&points, tol));
         }
 
         #[test]

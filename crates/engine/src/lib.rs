@@ -2,6 +2,7 @@
 //!
 //! Pure Rust, no Python, no GDAL: every function here is a function of plain arrays.
 //! See `ARCHITECTURE.md` at the repository root for how the modules depend on each other.
+pub mod buckets;
 pub mod cluster;
 pub mod conform;
 pub mod contour;

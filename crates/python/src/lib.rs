@@ -247,6 +247,20 @@ fn optional_index(found: &[Option<u32>]) -> Vec<i64> {
     found.iter().map(|f| f.map_or(-1, i64::from)).collect()
 }
 
+/// crowded(xy, tol) -> (N,) bool: points with another point within tol
+#[pyfunction]
+fn crowded<'py>(
+    py: Python<'py>,
+    xy: PyReadonlyArray2<'py, f64>,
+    tol: f64,
+) -> PyResult<Bound<'py, PyArray1<bool>>> {
+    let pts = borrow_rows::<2, f64>(&xy)?;
+    check_tolerance(tol)?;
+    check_count(pts.len(), "xy")?;
+    let mask = py.detach(|| tin_engine::cluster::crowded(pts, tol));
+    Ok(mask.into_pyarray(py))
+}
+
 /// merge_close(xy, tol) -> (N,) int64 leader of each point
 #[pyfunction]
 fn merge_close<'py>(
@@ -747,6 +761,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(quality_summary, m)?)?;
     m.add_function(wrap_pyfunction!(delaunay_values, m)?)?;
     m.add_function(wrap_pyfunction!(merge_close, m)?)?;
+    m.add_function(wrap_pyfunction!(crowded, m)?)?;
     m.add_function(wrap_pyfunction!(nearest_within, m)?)?;
     m.add_function(wrap_pyfunction!(triangle_regions, m)?)?;
     m.add_function(wrap_pyfunction!(interpolate, m)?)?;
