@@ -372,6 +372,8 @@ def _count(value: Any, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
         raise InputError(f"{name} must be an integer >= 0, got {value!r}")
     return int(value)
+
+
 def _contour_inputs(
     vertices: Any, triangles: Any, values: Any, levels: Any
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
