@@ -241,49 +241,29 @@ pub fn nearest_within(reference: &[[f64; 2]], queries: &[[f64; 2]], tol: f64) ->
             .map(|&q| first.get(&position_key(q)).copied())
             .collect();
     }
-    let cells = Cells::new(tol);
+    let reach = Cells::new(tol).reach;
     let tol2 = tol * tol;
-    // A static grid: reference indices sorted by cell (and by index inside a cell), and
-    // each occupied cell's range in that order.
-    let mut order: Vec<((i64, i64), u32)> = reference
-        .iter()
-        .enumerate()
-        .map(|(i, &p)| (cells.cell(p), i as u32))
+    // A bucket grid of the finite reference points (no hashing: for a million soundings and
+    // a few thousand line vertices, building a hashed cell index was nearly all the cost).
+    // Non-finite points are within `tol` of nothing and would stretch the grid's box.
+    let finite: Vec<u32> = (0..reference.len() as u32)
+        .filter(|&i| reference[i as usize].iter().all(|v| v.is_finite()))
         .collect();
-    order.sort_unstable();
-    let mut range: FastMap<(i64, i64), (u32, u32)> = fast_map_with_capacity(order.len());
-    let mut start = 0;
-    while start < order.len() {
-        let cell = order[start].0;
-        let mut end = start + 1;
-        while end < order.len() && order[end].0 == cell {
-            end += 1;
-        }
-        range.insert(cell, (start as u32, end as u32));
-        start = end;
-    }
-    // Positions beside indices: a cell's candidates are then one contiguous read.
-    let members: Vec<([f64; 2], u32)> = order
-        .into_iter()
-        .map(|(_, i)| (reference[i as usize], i))
-        .collect();
+    let coords: Vec<[f64; 2]> = finite.iter().map(|&i| reference[i as usize]).collect();
+    let grid = BucketGrid::new(&coords, 2.0 * reach);
     queries
         .iter()
         .map(|&q| {
             let mut best: Option<(f64, u32)> = None;
-            cells.for_each_near(q, |cell| {
-                let Some(&(a, b)) = range.get(&cell) else {
-                    return;
+            grid.for_each_near(q, reach, |k| {
+                let (r, j) = (coords[k as usize], finite[k as usize]);
+                let d2 = distance2(q, r);
+                let better = match best {
+                    None => true,
+                    Some((bd, bj)) => d2 < bd || (d2 == bd && j < bj),
                 };
-                for &(r, j) in &members[a as usize..b as usize] {
-                    let d2 = distance2(q, r);
-                    let better = match best {
-                        None => true,
-                        Some((bd, bj)) => d2 < bd || (d2 == bd && j < bj),
-                    };
-                    if d2 <= tol2 && better {
-                        best = Some((d2, j));
-                    }
+                if d2 <= tol2 && better {
+                    best = Some((d2, j));
                 }
             });
             best.map(|(_, j)| j)
