@@ -389,8 +389,8 @@ def test_fan(method: str, angle: float) -> None:
         assert chain[0] == 0 and chain[-1] == 1 + k
 
 
-# ETCM cuts the pieces away from the apex with its own reach, on the apex's shells: measured
-# 65, 40, 40 points at 1, 0.1, 0.01 degrees against bisection's 188, 563, 814.
+# ETCM cuts fans on shells at the reach the whole fan shares (etcm.rs, `cut_fan_piece`):
+# measured 32, 24, 24 points at 1, 0.1, 0.01 degrees against bisection's 188, 563, 814.
 @pytest.mark.parametrize("angle", FAN_ANGLES)
 def test_fan_etcm_fewer_than_bisect(angle: float) -> None:
     pts, segs = support.fan(angle)

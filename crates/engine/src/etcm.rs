@@ -86,6 +86,10 @@ pub struct Refiner<'t> {
     /// Per segment: its end where it meets another segment at a small angle, or `EMPTY`
     /// (see `snapped_cut`).
     segment_apex: Vec<u32>,
+    /// The rays of each apex grouped into fans (see `Fans`).
+    fans: Fans,
+    /// Id of the first vertex added by refinement (`steiner_unit` is indexed from it).
+    first_steiner: u32,
     /// Per segment: a finished piece of it was flipped away by another insertion.
     contested: Vec<bool>,
     /// Refinement works on *units* (segments split at the vertices lying on them, overlaps
@@ -143,7 +147,9 @@ impl<'t> Refiner<'t> {
                 (false, true) => b,
                 (false, false) => EMPTY,
             })
-            .collect();
+            .collect::<Vec<u32>>();
+        let fans = Fans::new(&tri.mesh, &units, &segment_apex);
+        let first_steiner = tri.mesh.coords.len() as u32;
         tri.inserter.record_removed = true;
         Refiner {
             tri,
@@ -152,6 +158,8 @@ impl<'t> Refiner<'t> {
             finished: FastMap::default(),
             remain,
             segment_apex,
+            fans,
+            first_steiner,
             contested: vec![false; units.len()],
             unit_segment,
             steiner_unit: Vec::new(),
@@ -232,15 +240,17 @@ impl<'t> Refiner<'t> {
         // At a small-angle apex ETCM's cuts land at different distances on each segment
         // and chase each other towards the apex (measured: 3× the points of bisection on
         // 0.1° fans, in geometric runs 256, 192, 160, 144, 136, ... towards a neighbour's
-        // cut). Shell bisection keeps every segment's cuts on the same circles, so pieces
-        // that end at the apex are handed over to it; even ETCM's overlap step breaks the
-        // alignment there. Pieces away from the apex keep ETCM's reach, with their cuts
-        // snapped to the same shells (`snap_coordinate`): handing whole segments over cost
-        // 3-20x the points on the test suite's fans and 8 % more on clustered survey
-        // tracks, where consecutive segments along a track meet at small angles.
+        // cut). The segments of a fan are therefore cut on shells around the apex, at
+        // radii that ETCM's reach gives the same on every ray (`cut_fan_piece`), the whole
+        // segment long: when only the pieces ending at the apex were cut so, the rest cut
+        // by ETCM proper (snapped to dyadic radii) left the shells again where the rays
+        // were half cut (8x1° benchmark fan: 61 points against 24). Before that, Ruppert's
+        // shell bisection at the apex tied plain bisection on the benchmark fans.
+        // Consecutive segments along clustered survey tracks meet at small angles too;
+        // there the shared reach adds 14 % fewer points than that shell bisection did.
         let apex = self.segment_apex[segment as usize];
-        if apex == a || apex == b {
-            return self.cut_midpoint(piece, head);
+        if apex != EMPTY {
+            return self.cut_fan_piece(piece, head, apex);
         }
         let (pa, pb) = (self.point(a), self.point(b));
         let length = distance(pa, pb);
@@ -320,14 +330,7 @@ impl<'t> Refiner<'t> {
                 ahi -= PROGRESS_SHARE * width;
             }
         }
-        let mut grid = power_of_two_below(ahi - alo);
-        for _ in 0..4 {
-            if let Some(r) = coarsest_dyadic_in(alo, ahi, grid) {
-                return Some((r - c0) / c1);
-            }
-            grid *= 0.5;
-        }
-        None
+        dyadic_in(alo, ahi).map(|r| (r - c0) / c1)
     }
 
     /// The shared coordinate c0 + c1·t of the point at distance t from `a` along the piece,
@@ -346,6 +349,169 @@ impl<'t> Refiner<'t> {
         let d = sub(pb, pa);
         let axis = usize::from(d[1].abs() > d[0].abs());
         Some((pa[axis], d[axis] / distance(pa, pb)))
+    }
+
+    /// Cuts a piece of a fan's ray (a segment with a small-angle apex) on a shell, a
+    /// radius around the apex, chosen so that every ray of the fan with the same piece
+    /// makes the same cut.
+    ///
+    /// ETCM's rule, with reaches measured against the mesh *without the fan's own points*
+    /// (`fan_free_reach`): from the inner end r_a outwards, the largest r such that on
+    /// every ray of the fan the circle with diameter [r_a, r] holds no other vertex; from
+    /// the outer end r_b inwards, likewise. The fan's points are left out because on
+    /// shared shells they block nothing: a piece between two shells is Delaunay as soon as
+    /// its diametral circle is free of everything else, the neighbours' points sitting on
+    /// the same circles around the apex, just outside it. Each reach is the extreme over
+    /// the fan, so it depends on the piece's radii and the surroundings only, not on the
+    /// ray nor on which ray is cut first. The cut goes to the coarsest dyadic radius in
+    /// the last `FAN_SNAP_SHARE` of the longer reach, or in the overlap when the two
+    /// reaches cover the piece (both halves are then free), so rays whose ends differ by
+    /// rounding still cut at the same radius. A shorter ray's far end inside the piece
+    /// is a shell of its own: it sits next to the longer rays at its radius.
+    ///
+    /// ETCM's own endpoint circles (`cut_etcm`) see the neighbours' points, which differ
+    /// from ray to ray while the rays are half cut: its cuts then leave the shells
+    /// (128.06 beside 128) and chase each other. When the piece's circle is free of
+    /// everything but fan points (they are not yet aligned, or float slack), Ruppert's
+    /// shell bisection (`cut_midpoint`) cuts it.
+    fn cut_fan_piece(&mut self, piece: Piece, hint: u32, apex: u32) {
+        let Piece { a, b, segment } = piece;
+        let pc = self.point(apex);
+        let (ra, rb) = (distance(pc, self.point(a)), distance(pc, self.point(b)));
+        let (r_in, r_out) = (ra.min(rb), ra.max(rb));
+        let fan = self.fans.of_unit[segment as usize];
+        let length = r_out - r_in;
+        let (mut reach_out, mut reach_in) = (length, length);
+        // Radii equal up to this are the same shell: relative rounding, and the absolute
+        // resolution of the coordinates (at UTM magnitudes 1e-9 m, a lot on 1 mm pieces).
+        let slack = 1e-9 * r_out + 64.0 * f64::EPSILON * (pc[0].abs() + pc[1].abs());
+        let mut tip = f64::INFINITY;
+        for &(_, ray_end) in self.fans.members(fan) {
+            let p = self.point(ray_end);
+            let ray_length = distance(p, pc);
+            if ray_length <= r_in {
+                continue;
+            }
+            // (Rays as long as this one, up to rounding, end on its own far shell.)
+            if ray_length < r_out - slack && ray_length > r_in + slack {
+                tip = tip.min(ray_length);
+            }
+            let dir = scale(sub(p, pc), 1.0 / ray_length);
+            let from = add(pc, scale(dir, r_in));
+            reach_out = self.fan_free_reach(fan, [apex, EMPTY], from, dir, reach_out, hint);
+            // Inwards only from rays that reach r_b; their own far end is where the search
+            // starts (up to rounding), not an obstacle.
+            if ray_length >= r_out - slack {
+                let from = add(pc, scale(dir, r_out));
+                let back = scale(dir, -1.0);
+                reach_in = self.fan_free_reach(fan, [apex, ray_end], from, back, reach_in, hint);
+            }
+        }
+        let (hi, lo) = (r_in + reach_out, r_out - reach_in);
+        // Cut at a shorter ray's far end as soon as one side of it is free. Without this
+        // (1e5 points: 2 % more on uniform data, 6 % on clustered) the cut landed on a
+        // dyadic radius just short of the end, and the piece past it was still blocked.
+        let at_tip = hi >= tip - slack || lo <= tip + slack;
+        let shell = if tip.is_finite() && at_tip {
+            Some(tip)
+        } else if reach_out >= length || reach_in >= length {
+            None
+        } else if lo < hi {
+            dyadic_in(lo, hi)
+        } else if reach_out >= reach_in {
+            dyadic_in(hi - FAN_SNAP_SHARE * reach_out, hi)
+        } else {
+            dyadic_in(lo, lo + FAN_SNAP_SHARE * reach_in)
+        };
+        // Well inside the piece: a cut a few ulps from an end would round onto it, or
+        // leave a piece too short to embed.
+        let Some(r) = shell.filter(|&r| r > r_in + slack && r < r_out - slack) else {
+            return self.cut_midpoint(piece, hint);
+        };
+        let far = self.fans.far[segment as usize];
+        let pf = self.point(far);
+        let dir = scale(sub(pf, pc), 1.0 / distance(pf, pc));
+        let p = add(pc, scale(dir, r));
+        let Some(v) = self.insert_steiner(p, hint, piece) else {
+            return;
+        };
+        self.push(v, b, segment);
+        self.push(a, v, segment);
+    }
+
+    /// Largest t ≤ `cap` such that the open disc with diameter [from, from + t·dir] holds
+    /// no vertex except `skip` (the apex, and the ray's far end when the search starts
+    /// there) and the points refinement put on the rays of `fan`.
+    ///
+    /// A vertex x (y = x − from) with s = y·dir > 0 enters that disc once t > |y|² / s.
+    /// The discs for growing t are nested (all touch `from`, centres on the ray), so the
+    /// search walks the triangles meeting the current disc from `from` outwards and
+    /// shrinks the disc as vertices are found; every triangle meeting the final disc is
+    /// reached through edges that meet it.
+    fn fan_free_reach(
+        &self,
+        fan: u32,
+        skip: [u32; 2],
+        from: [f64; 2],
+        dir: [f64; 2],
+        cap: f64,
+        hint: u32,
+    ) -> f64 {
+        let m = &self.tri.mesh;
+        let mut reach = cap;
+        let mut seen: FastSet<u32> = FastSet::default();
+        let mut stack: Vec<u32> = Vec::new();
+        let mut visit = |t: u32, stack: &mut Vec<u32>| {
+            if !m.is_ghost(t) && seen.insert(t) {
+                stack.push(t);
+            }
+        };
+        match locate(m, hint, from) {
+            Location::Inside(t) => visit(t, &mut stack),
+            Location::OnEdge(e) => {
+                visit(e / 3, &mut stack);
+                visit(m.twin(e) / 3, &mut stack);
+            }
+            Location::OnVertex(w) => {
+                for e in m.outgoing(w) {
+                    visit(e / 3, &mut stack);
+                }
+            }
+            Location::Outside(t) => {
+                for k in 0..3 {
+                    visit(m.twin(3 * t + k) / 3, &mut stack);
+                }
+            }
+        }
+        while let Some(t) = stack.pop() {
+            let corners = m.corners(t);
+            for &v in &corners {
+                if !skip.contains(&v) && !self.on_fan(v, fan) {
+                    let y = sub(m.point(v), from);
+                    let s = dot(y, dir);
+                    if s > 0.0 {
+                        reach = reach.min(dot(y, y) / s);
+                    }
+                }
+            }
+            let centre = scale(dir, 0.5 * reach);
+            for k in 0..3 {
+                let u = m.twin(3 * t + k) / 3;
+                let p = sub(m.point(corners[k as usize]), from);
+                let q = sub(m.point(corners[(k as usize + 1) % 3]), from);
+                if segment_meets_disc(p, q, centre, 0.5 * reach) {
+                    visit(u, &mut stack);
+                }
+            }
+        }
+        reach
+    }
+
+    /// Whether `v` was added by refinement on a ray of `fan`.
+    fn on_fan(&self, v: u32, fan: u32) -> bool {
+        v >= self.first_steiner
+            && self.fans.of_unit[self.steiner_unit[(v - self.first_steiner) as usize] as usize]
+                == fan
     }
 
     /// Sapidis-style: always from the head end.
@@ -621,6 +787,121 @@ fn canonical_pieces(mesh: &Mesh, units: &[[u32; 2]]) -> Vec<Piece> {
         .collect()
 }
 
+/// The coarsest dyadic value strictly inside (lo, hi), if the interval is wide enough
+/// against the numbers' resolution.
+fn dyadic_in(lo: f64, hi: f64) -> Option<f64> {
+    let mut grid = power_of_two_below(hi - lo);
+    for _ in 0..4 {
+        if let Some(r) = coarsest_dyadic_in(lo, hi, grid) {
+            return Some(r);
+        }
+        grid *= 0.5;
+    }
+    None
+}
+
+/// Whether the closed segment p–q comes within `radius` of `centre` (with a relative
+/// slack: a triangle too many only costs the search a step).
+fn segment_meets_disc(p: [f64; 2], q: [f64; 2], centre: [f64; 2], radius: f64) -> bool {
+    let d = sub(q, p);
+    let len2 = dot(d, d);
+    let w = sub(centre, p);
+    let t = if len2 > 0.0 {
+        (dot(w, d) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let off = sub(w, scale(d, t));
+    dot(off, off) <= radius * radius * (1.0 + 1e-9)
+}
+
+/// The rays of the small-angle apexes, grouped into *fans*: at each apex, the rays (units
+/// whose `segment_apex` it is) sorted by direction and split wherever two consecutive
+/// ones are `APEX_ANGLE` or more apart (across ±180° too). The rays of a fan are cut on
+/// shared shells (`Refiner::cut_fan_piece`).
+#[derive(Debug, Default)]
+struct Fans {
+    /// Fan of each unit, `EMPTY` for units without an apex.
+    of_unit: Vec<u32>,
+    /// (unit, its end away from the apex), grouped by fan, by unit id within one.
+    rays: Vec<(u32, u32)>,
+    /// Where each fan's rays start in `rays` (one more entry than fans).
+    start: Vec<u32>,
+    /// End of each unit away from its apex, `EMPTY` for units without an apex.
+    far: Vec<u32>,
+}
+
+impl Fans {
+    fn new(mesh: &Mesh, units: &[[u32; 2]], segment_apex: &[u32]) -> Self {
+        let mut by_apex: Vec<(u32, f64, u32)> = units
+            .iter()
+            .zip(segment_apex)
+            .enumerate()
+            .filter(|&(_, (_, &c))| c != EMPTY)
+            .map(|(u, (&[a, b], &c))| {
+                let far = if c == a { b } else { a };
+                let d = sub(mesh.point(far), mesh.point(c));
+                (c, d[1].atan2(d[0]), u as u32)
+            })
+            .collect();
+        by_apex
+            .sort_unstable_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)).then(x.2.cmp(&y.2)));
+        let mut of_unit = vec![EMPTY; units.len()];
+        let mut next = 0u32;
+        for run in by_apex.chunk_by(|x, y| x.0 == y.0) {
+            let first = next;
+            let mut id = next;
+            for (i, ray) in run.iter().enumerate() {
+                if i > 0 && ray.1 - run[i - 1].1 >= APEX_ANGLE {
+                    id += 1;
+                }
+                of_unit[ray.2 as usize] = id;
+            }
+            let wrap = run[0].1 + 2.0 * std::f64::consts::PI - run[run.len() - 1].1;
+            if id > first && wrap < APEX_ANGLE {
+                // The last fan continues the first one across ±180°.
+                let last = run.iter().rev().take_while(|r| of_unit[r.2 as usize] == id);
+                let last: Vec<u32> = last.map(|r| r.2).collect();
+                for u in last {
+                    of_unit[u as usize] = first;
+                }
+                next = id;
+            } else {
+                next = id + 1;
+            }
+        }
+        let mut rays: Vec<(u32, u32, u32)> = by_apex
+            .iter()
+            .map(|&(c, _, u)| {
+                let [a, b] = units[u as usize];
+                (of_unit[u as usize], u, if c == a { b } else { a })
+            })
+            .collect();
+        rays.sort_unstable();
+        let mut far = vec![EMPTY; units.len()];
+        for &(_, u, f) in &rays {
+            far[u as usize] = f;
+        }
+        let mut start = vec![0u32; next as usize + 1];
+        for &(f, _, _) in &rays {
+            start[f as usize + 1] += 1;
+        }
+        for f in 0..next as usize {
+            start[f + 1] += start[f];
+        }
+        Fans {
+            of_unit,
+            rays: rays.into_iter().map(|(_, u, far)| (u, far)).collect(),
+            start,
+            far,
+        }
+    }
+
+    fn members(&self, fan: u32) -> &[(u32, u32)] {
+        &self.rays[self.start[fan as usize] as usize..self.start[fan as usize + 1] as usize]
+    }
+}
+
 /// The multiple of `grid` strictly inside (lo, hi) with the most trailing zero bits (the
 /// coarsest, which neighbouring segments are most likely to share).
 fn coarsest_dyadic_in(lo: f64, hi: f64, grid: f64) -> Option<f64> {
@@ -642,6 +923,12 @@ fn coarsest_dyadic_in(lo: f64, hi: f64, grid: f64) -> Option<f64> {
     let cut = best * grid;
     (cut > lo && cut < hi).then_some(cut)
 }
+
+/// Share of the fan-free reach, at its far end, in which fan cuts are snapped. The finer,
+/// the closer to ETCM's full reach: on clustered data (1e5 points) 1/16 of the reach
+/// added 8 % more points than 1/1024, 1/128 still 2 %; the fans need no coarser grid
+/// (8 rays at 1°, 0.1°, 0.01°: 24, 16, 16 points for every share from 1/16 to 1e-6).
+const FAN_SNAP_SHARE: f64 = 0.0009765625;
 
 /// Least share of the endpoint circle's reach a snapped cut keeps.
 const PROGRESS_SHARE: f64 = 0.25;
