@@ -22,7 +22,7 @@
 
 use crate::hash::{FastMap, FastSet};
 use crate::insert::{locate, Location};
-use crate::mesh::{edge_key, next_halfedge, Mesh, EMPTY, GHOST};
+use crate::mesh::{edge_key, next_halfedge, prev_halfedge, Mesh, EMPTY, GHOST};
 use crate::order::hilbert_keys;
 use crate::predicates::{incircle, orient2d};
 use crate::triangulate::Triangulation;
@@ -90,6 +90,8 @@ pub struct Refiner<'t> {
     fans: Fans,
     /// Id of the first vertex added by refinement (`steiner_unit` is indexed from it).
     first_steiner: u32,
+    /// Scratch space of `fan_free_reach`, kept between calls.
+    reach_search: ReachSearch,
     /// Per segment: a finished piece of it was flipped away by another insertion.
     contested: Vec<bool>,
     /// Refinement works on *units* (segments split at the vertices lying on them, overlaps
@@ -160,6 +162,7 @@ impl<'t> Refiner<'t> {
             segment_apex,
             fans,
             first_steiner,
+            reach_search: ReachSearch::default(),
             contested: vec![false; units.len()],
             unit_segment,
             steiner_unit: Vec::new(),
@@ -386,27 +389,59 @@ impl<'t> Refiner<'t> {
         // resolution of the coordinates (at UTM magnitudes 1e-9 m, a lot on 1 mm pieces).
         let slack = 1e-9 * r_out + 64.0 * f64::EPSILON * (pc[0].abs() + pc[1].abs());
         let mut tip = f64::INFINITY;
-        for &(_, ray_end) in self.fans.members(fan) {
+        let mut search = std::mem::take(&mut self.reach_search);
+        search.fan = fan;
+        search.hint = hint;
+        // Each ray's direction and whether it reaches r_b (up to rounding).
+        let rays = self.fans.members(fan).iter().filter_map(|&(_, ray_end)| {
             let p = self.point(ray_end);
             let ray_length = distance(p, pc);
-            if ray_length <= r_in {
-                continue;
-            }
-            // (Rays as long as this one, up to rounding, end on its own far shell.)
+            (ray_length > r_in).then(|| {
+                let dir = scale(sub(p, pc), 1.0 / ray_length);
+                (ray_end, ray_length, dir, ray_length >= r_out - slack)
+            })
+        });
+        for (_, ray_length, dir, _) in rays.clone() {
+            // A shorter ray's far end inside the piece (see below).
             if ray_length < r_out - slack && ray_length > r_in + slack {
                 tip = tip.min(ray_length);
             }
-            let dir = scale(sub(p, pc), 1.0 / ray_length);
             let from = add(pc, scale(dir, r_in));
-            reach_out = self.fan_free_reach(fan, [apex, EMPTY], from, dir, reach_out, hint);
-            // Inwards only from rays that reach r_b; their own far end is where the search
-            // starts (up to rounding), not an obstacle.
-            if ray_length >= r_out - slack {
-                let from = add(pc, scale(dir, r_out));
-                let back = scale(dir, -1.0);
-                reach_in = self.fan_free_reach(fan, [apex, ray_end], from, back, reach_in, hint);
-            }
+            let probe = Probe {
+                from,
+                dir,
+                skip: [apex, EMPTY],
+            };
+            reach_out = self.fan_free_reach(&probe, reach_out, 0.0, &mut search);
         }
+        // Inwards only when it can change the cut: not once the outward reach covers the
+        // piece or gets to a shorter ray's end, and only down to where the outward cut is
+        // sure (no overlap, no tip, outward the longer): 12 % fewer searches on clustered
+        // data.
+        let mut sure = (length - reach_out).min(reach_out);
+        if tip.is_finite() {
+            sure = sure.min(r_out - tip - slack);
+        }
+        let needed = reach_out < length && !(tip.is_finite() && r_in + reach_out >= tip - slack);
+        if needed {
+            // From rays that reach r_b; their own far end is where the search starts (up
+            // to rounding), not an obstacle.
+            for (ray_end, _, dir, _) in rays.filter(|ray| ray.3) {
+                let from = add(pc, scale(dir, r_out));
+                let probe = Probe {
+                    from,
+                    dir: scale(dir, -1.0),
+                    skip: [apex, ray_end],
+                };
+                reach_in = self.fan_free_reach(&probe, reach_in, sure, &mut search);
+                if reach_in <= sure {
+                    break;
+                }
+            }
+        } else {
+            reach_in = 0.0;
+        }
+        self.reach_search = search;
         let (hi, lo) = (r_in + reach_out, r_out - reach_in);
         // Cut at a shorter ray's far end as soon as one side of it is free. Without this
         // (1e5 points: 2 % more on uniform data, 6 % on clustered) the cut landed on a
@@ -448,59 +483,93 @@ impl<'t> Refiner<'t> {
     /// search walks the triangles meeting the current disc from `from` outwards and
     /// shrinks the disc as vertices are found; every triangle meeting the final disc is
     /// reached through edges that meet it.
-    fn fan_free_reach(
-        &self,
-        fan: u32,
-        skip: [u32; 2],
-        from: [f64; 2],
-        dir: [f64; 2],
-        cap: f64,
-        hint: u32,
-    ) -> f64 {
+    fn fan_free_reach(&self, probe: &Probe, cap: f64, floor: f64, search: &mut ReachSearch) -> f64 {
+        let Probe { from, dir, skip } = *probe;
         let m = &self.tri.mesh;
         let mut reach = cap;
-        let mut seen: FastSet<u32> = FastSet::default();
-        let mut stack: Vec<u32> = Vec::new();
+        let ReachSearch {
+            seen,
+            epoch,
+            stack,
+            fan,
+            hint,
+        } = search;
+        let (fan, hint) = (*fan, *hint);
+        seen.resize(m.n_triangle_slots(), 0);
+        *epoch = epoch.wrapping_add(1);
+        if *epoch == 0 {
+            seen.fill(0);
+            *epoch = 1;
+        }
+        let epoch = *epoch;
+        stack.clear();
+        // The reach past vertex v, if v counts.
+        let past = |v: u32| {
+            if v == GHOST || skip.contains(&v) || self.on_fan(v, fan) {
+                return f64::INFINITY;
+            }
+            let y = sub(m.point(v), from);
+            let s = dot(y, dir);
+            if s > 0.0 {
+                dot(y, y) / s
+            } else {
+                f64::INFINITY
+            }
+        };
         let mut visit = |t: u32, stack: &mut Vec<u32>| {
-            if !m.is_ghost(t) && seen.insert(t) {
+            if seen[t as usize] != epoch && !m.is_ghost(t) {
+                seen[t as usize] = epoch;
                 stack.push(t);
             }
         };
         match locate(m, hint, from) {
-            Location::Inside(t) => visit(t, &mut stack),
+            Location::Inside(t) => visit(t, stack),
             Location::OnEdge(e) => {
-                visit(e / 3, &mut stack);
-                visit(m.twin(e) / 3, &mut stack);
+                visit(e / 3, stack);
+                visit(m.twin(e) / 3, stack);
             }
             Location::OnVertex(w) => {
                 for e in m.outgoing(w) {
-                    visit(e / 3, &mut stack);
+                    visit(e / 3, stack);
                 }
             }
             Location::Outside(t) => {
                 for k in 0..3 {
-                    visit(m.twin(3 * t + k) / 3, &mut stack);
+                    visit(m.twin(3 * t + k) / 3, stack);
                 }
             }
         }
-        while let Some(t) = stack.pop() {
-            let corners = m.corners(t);
-            for &v in &corners {
-                if !skip.contains(&v) && !self.on_fan(v, fan) {
-                    let y = sub(m.point(v), from);
-                    let s = dot(y, dir);
-                    if s > 0.0 {
-                        reach = reach.min(dot(y, y) / s);
-                    }
-                }
+        for &t in stack.iter() {
+            for v in m.corners(t) {
+                reach = reach.min(past(v));
             }
+        }
+        if reach <= floor {
+            return reach;
+        }
+        // Each triangle entered later brings one new corner, the one across the edge it
+        // was entered by; it is checked on entry.
+        while let Some(t) = stack.pop() {
             let centre = scale(dir, 0.5 * reach);
-            for k in 0..3 {
-                let u = m.twin(3 * t + k) / 3;
-                let p = sub(m.point(corners[k as usize]), from);
-                let q = sub(m.point(corners[(k as usize + 1) % 3]), from);
-                if segment_meets_disc(p, q, centre, 0.5 * reach) {
-                    visit(u, &mut stack);
+            for e in 3 * t..3 * t + 3 {
+                let f = m.twin(e);
+                let u = f / 3;
+                if seen[u as usize] == epoch {
+                    continue;
+                }
+                let p = sub(m.point(m.origin(e)), from);
+                let q = sub(m.point(m.dest(e)), from);
+                if !segment_meets_disc(p, q, centre, 0.5 * reach) {
+                    continue;
+                }
+                seen[u as usize] = epoch;
+                let w = m.origin(prev_halfedge(f));
+                if w != GHOST {
+                    reach = reach.min(past(w));
+                    if reach <= floor {
+                        return reach;
+                    }
+                    stack.push(u);
                 }
             }
         }
@@ -803,16 +872,43 @@ fn dyadic_in(lo: f64, hi: f64) -> Option<f64> {
 /// Whether the closed segment p–q comes within `radius` of `centre` (with a relative
 /// slack: a triangle too many only costs the search a step).
 fn segment_meets_disc(p: [f64; 2], q: [f64; 2], centre: [f64; 2], radius: f64) -> bool {
+    let limit = radius * radius * (1.0 + 1e-9);
     let d = sub(q, p);
-    let len2 = dot(d, d);
     let w = sub(centre, p);
-    let t = if len2 > 0.0 {
-        (dot(w, d) / len2).clamp(0.0, 1.0)
+    let along = dot(w, d);
+    let len2 = dot(d, d);
+    if along <= 0.0 || len2 == 0.0 {
+        dot(w, w) <= limit
+    } else if along >= len2 {
+        let v = sub(centre, q);
+        dot(v, v) <= limit
     } else {
-        0.0
-    };
-    let off = sub(w, scale(d, t));
-    dot(off, off) <= radius * radius * (1.0 + 1e-9)
+        // Squared distance to the line, |w × d|² / |d|², without the division.
+        let cross = w[0] * d[1] - w[1] * d[0];
+        cross * cross <= limit * len2
+    }
+}
+
+/// Where `Refiner::fan_free_reach` searches: from `from` along unit `dir`, ignoring the
+/// vertices in `skip`.
+#[derive(Debug, Clone, Copy)]
+struct Probe {
+    from: [f64; 2],
+    dir: [f64; 2],
+    skip: [u32; 2],
+}
+
+/// State of `Refiner::fan_free_reach`: the fan searched for, a triangle to start walking
+/// from, and the triangles seen and still to visit. A triangle was seen in the current
+/// search when its `seen` entry is `epoch` (no clearing between searches: ~10 triangles
+/// a search on clustered data).
+#[derive(Debug, Default)]
+struct ReachSearch {
+    fan: u32,
+    hint: u32,
+    seen: Vec<u32>,
+    epoch: u32,
+    stack: Vec<u32>,
 }
 
 /// The rays of the small-angle apexes, grouped into *fans*: at each apex, the rays (units
