@@ -53,7 +53,7 @@ TRI_BASE = "triangle-pcQ"
 TRI_SWITCHES = {TRI_CDT: "pcDQ", TRI_BASE: "pcQ", "triangle-Q": "Q"}
 CONFORMING = (*TIN_METHODS, TRI_CDT)
 ALL_METHODS = (*CONFORMING, TRI_BASE)
-BIG_N = 100_000  # best of 1 at and above, best of 3 below
+BIG_N = 100_000  # best of --large-repeats (default 3) at and above, best of 3 below
 
 Json = dict[str, Any]
 
@@ -650,7 +650,7 @@ def run_dataset(
     with_delaunay: bool = True,
 ) -> Json:
     n = info["n_points"]
-    reps = 1 if n >= BIG_N else 3
+    reps = args.large_repeats if n >= BIG_N else 3
     entry: Json = {**info, "reps": reps, "methods": {}}
     for method in (TRI_BASE, TRI_CDT, *TIN_METHODS):
         if (
@@ -1144,7 +1144,7 @@ def write_markdown(results: Json, path: Path) -> None:
         "",
         (
             "Times are `time.perf_counter()` around the call only, best of 3 for N < 100 000 "
-            "and best of 1 above. *added* is output vertices - input points; † marks a "
+            f"and best of {cfg.get('large_repeats', 1)} above. *added* is output vertices - input points; † marks a "
             "tin_refine run whose `n_steiner` differs (noding vertices are counted apart). "
             "*AAR* is the mean inradius/circumradius over triangles (0.5 = equilateral), "
             "computed by the same numpy code for every method. *AAR gain / point* = "
@@ -1300,6 +1300,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default=None,
         metavar="K",
         help="max_steiner passed to sapidis (default: the library's own budget)",
+    )
+    ap.add_argument(
+        "--large-repeats",
+        type=int,
+        default=3,
+        metavar="K",
+        help="best of K runs per method for N >= 100 000 (default 3: on a shared 2-core "
+        "machine one run of the same code varied by a third, enough to swing the "
+        "growth fit by several x)",
     )
     ap.add_argument("--no-memory", action="store_true", help="skip the peak-memory runs")
     ap.add_argument("--no-hard", action="store_true", help="skip the small hard cases")
