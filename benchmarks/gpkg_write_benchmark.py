@@ -99,8 +99,9 @@ def main() -> None:
                 f" {rows / seconds:,.0f} | {args.n / seconds:,.0f} |"
             )
             print(lines[-1], flush=True)
-    # The parts of the bulk path, on one more run with the index: numpy's triangle figures
-    # alone, GDAL's empty schema (a TIN of no rows), and what _core.gpkg_fill reports.
+    # The parts of the bulk path, on one more run with the index: GDAL's empty schema (a TIN
+    # of no rows) and what _core.gpkg_fill reports; and numpy's triangle figures alone (the
+    # GDAL path's and the plugin's: the bulk path computes them in Rust as it encodes).
     t = time.perf_counter()
     gpkg.triangle_attributes(tin)
     t_attr = time.perf_counter() - t
@@ -156,9 +157,11 @@ def main() -> None:
                 f"Bulk path speed-up: {speedups[True]:.1f}x with the spatial index,"
                 f" {speedups[False]:.1f}x without. The bulk path's parts (one more run, with"
                 f" the index): GDAL's empty schema and metadata table {t_schema:.2f} s;"
-                f" numpy's triangle figures {t_attr:.2f} s when run alone (in the writer they"
-                f" run in a thread beside the vertices' fill); `_core.gpkg_fill`"
-                f" {t_fill:.2f} s in all:"
+                f" `_core.gpkg_fill` {t_fill:.2f} s in all (the triangle figures computed"
+                f" there as the rows are encoded, on a second thread; numpy takes"
+                f" {t_attr:.2f} s for them alone, on the GDAL path). Each R-tree is packed on"
+                f" a thread of its own beside the next layer's rows; its seconds below are"
+                f" the store (and any wait):"
             ),
             "",
             *parts,
