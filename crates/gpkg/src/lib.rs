@@ -729,24 +729,29 @@ mod tests {
     fn bad_input_is_refused_before_opening() {
         let xy = [[0.0, 0.0]; 3];
         let z = [0.0; 3];
+        // The message `fill` refuses `layer` with, before it opens any file.
+        let refusal = |layer: Layer| {
+            fill(
+                Path::new("/nonexistent/x.gpkg"),
+                Vertices { xy: &xy, z: &z },
+                &[layer],
+            )
+            .unwrap_err()
+            .to_string()
+        };
         let tris = [[0, 1, 3]];
-        let layer = Layer {
+        let message = refusal(Layer {
             table: "t",
             geometry: Geometry::Triangles(&tris),
             columns: vec![],
-        };
-        let err = fill(
-            Path::new("/nonexistent/x.gpkg"),
-            Vertices { xy: &xy, z: &z },
-            &[layer],
+        });
+        assert!(
+            message.contains("row 0 refers to vertex 3 of 3"),
+            "{message}"
         );
-        assert!(err
-            .unwrap_err()
-            .to_string()
-            .contains("row 0 refers to vertex 3 of 3"));
         let codes = [0u8, 5];
         let names = vec!["a".to_string()];
-        let layer = Layer {
+        let message = refusal(Layer {
             table: "p",
             geometry: Geometry::Points,
             columns: vec![(
@@ -756,29 +761,19 @@ mod tests {
                     names: &names,
                 },
             )],
-        };
-        let err = fill(
-            Path::new("/nonexistent/x.gpkg"),
-            Vertices { xy: &xy, z: &z },
-            &[layer],
+        });
+        assert!(
+            message.contains("3 geometries but 2 values of k"),
+            "{message}"
         );
-        assert!(err
-            .unwrap_err()
-            .to_string()
-            .contains("3 geometries but 2 values of k"));
-        let layer = Layer {
+        let message = refusal(Layer {
             table: "p",
             geometry: Geometry::Points,
             columns: vec![("slope", Column::Figure(Figure::Slope))],
-        };
-        let err = fill(
-            Path::new("/nonexistent/x.gpkg"),
-            Vertices { xy: &xy, z: &z },
-            &[layer],
+        });
+        assert!(
+            message.contains("slope: triangle figures need triangles"),
+            "{message}"
         );
-        assert!(err
-            .unwrap_err()
-            .to_string()
-            .contains("slope: triangle figures need triangles"));
     }
 }
