@@ -19,6 +19,16 @@ _LATTICE_100_9 = [
     (0, 0), (0, 0), (0, 0), (1, 8), (0, 0), (0, 0), (4, 5), (0, 0), (2, 3), (0, 0),
 ]  # fmt: skip
 
+# Lattice cells of the second ulps-apart fan below, times 100/9.
+_LATTICE_FAN = [
+    (0, 0), (0, 1), (0, 2), (0, 4), (0, 6), (0, 7), (3, 3), (6, 6), (0, 3), (0, 8), (2, 4),
+    (0, 5), (0, 9), (1, 0), (1, 1), (1, 2), (1, 3), (1, 4), (1, 5), (1, 6), (1, 7), (1, 8),
+    (1, 9), (2, 0), (2, 1), (2, 2), (2, 3), (2, 5), (2, 6), (2, 7), (3, 0),
+]  # fmt: skip
+
+# Rows of the both-ends case below other than (0, 0).
+_FAN_BOTH_ENDS = {5: [0.0, 0.0091553], 12: [43.75, 100.0], 20: [0.0, 100.0], 21: [40.625, 100.0]}
+
 # Rows of the UTM case below other than (500000, 5000000) (28 rows, most of them duplicates).
 _UTM_ROWS = {
     9: [500000.075, 5000000.000000007],
@@ -104,6 +114,28 @@ CASES: dict[str, tuple[list[list[float]], list[list[int]]]] = {
     "utm_nearly_collinear_point_on_segment": (
         [_UTM_ROWS.get(i, [500000.0, 5000000.0]) for i in range(28)],
         [[0, 9], [0, 14], [14, 26]],
+    ),
+    # CI profile, etcm ran out of budget: 1-10 and 1-13 leave row 1 a few ulps apart (to
+    # (100, 33.33...) and (33.33..., 11.11...)), a "fan" whose shared shells then chased
+    # each other by ulps; such fans are now cut by shell bisection.
+    "fan_rays_ulps_apart": (
+        [
+            [v * (100.0 / 9.0) for v in ij]
+            for ij in [(0, 1), (0, 0), (1, 0), *[(0, 0)] * 7, (9, 3), (0, 0), (2, 0), (3, 1)]
+        ],
+        [[1, 10], [1, 13], [2, 10]],
+    ),
+    # CI profile, etcm and bisect ran out of budget: 8-7 and 8-10 leave (0, 3) * 100/9
+    # towards (6, 6) and (2, 4), both at slope 1/2 up to a few ulps, among lattice points.
+    "fan_rays_ulps_apart_in_a_lattice": (
+        [[v * (100.0 / 9.0) for v in ij] for ij in _LATTICE_FAN],
+        [[7, 8], [8, 10]],
+    ),
+    # Debian leg, etcm ran out of budget: 0-12 and 0-21 form a 1.5° fan at row 0 while 5-21
+    # meets 0-21 at 0.002° at row 21, so 0-21 is a small-angle ray at both ends.
+    "ray_with_apexes_at_both_ends": (
+        [_FAN_BOTH_ENDS.get(i, [0.0, 0.0]) for i in range(22)],
+        [[0, 12], [0, 21], [5, 21]],
     ),
 }
 

@@ -150,7 +150,11 @@ impl<'t> Refiner<'t> {
                 (false, false) => EMPTY,
             })
             .collect::<Vec<u32>>();
-        let fans = Fans::new(&tri.mesh, &units, &segment_apex);
+        let two_apexes: Vec<bool> = units
+            .iter()
+            .map(|&[a, b]| apexes.contains(&a) && apexes.contains(&b))
+            .collect();
+        let fans = Fans::new(&tri.mesh, &units, &segment_apex, &two_apexes);
         let first_steiner = tri.mesh.coords.len() as u32;
         tri.inserter.record_removed = true;
         Refiner {
@@ -253,7 +257,17 @@ impl<'t> Refiner<'t> {
         // there the shared reach adds 14 % fewer points than that shell bisection did.
         let apex = self.segment_apex[segment as usize];
         if apex != EMPTY {
-            return self.cut_fan_piece(piece, head, apex);
+            let fan = self.fans.of_unit[segment as usize];
+            if !self.fans.earlier_rule[fan as usize] {
+                return self.cut_fan_piece(piece, head, apex);
+            }
+            // Fans the shared reach cannot serve (see `Fans::earlier_rule`): the earlier
+            // rule, shell bisection for the pieces at the apex and ETCM snapped to the
+            // apex's shells for the rest, which ends on the inputs where both the fan
+            // rule and plain shell bisection ran out of budget.
+            if apex == a || apex == b {
+                return self.cut_midpoint(piece, head);
+            }
         }
         let (pa, pb) = (self.point(a), self.point(b));
         let length = distance(pa, pb);
@@ -925,10 +939,17 @@ struct Fans {
     start: Vec<u32>,
     /// End of each unit away from its apex, `EMPTY` for units without an apex.
     far: Vec<u32>,
+    /// Fans cut by the earlier rule (`Refiner::cut_etcm`): those with two rays less than
+    /// `OVERLAP_ANGLE` apart (see there), and those with a ray that is a small-angle
+    /// apex's at its other end too. Such a ray belongs to one fan only, so near its
+    /// other end it is cut on shells about the wrong centre for the rays there, and the
+    /// property tests found the two sets of shells chasing each other (a 1.5° fan whose
+    /// ray meets another segment at 0.002° at its far end).
+    earlier_rule: Vec<bool>,
 }
 
 impl Fans {
-    fn new(mesh: &Mesh, units: &[[u32; 2]], segment_apex: &[u32]) -> Self {
+    fn new(mesh: &Mesh, units: &[[u32; 2]], segment_apex: &[u32], two_apexes: &[bool]) -> Self {
         let mut by_apex: Vec<(u32, f64, u32)> = units
             .iter()
             .zip(segment_apex)
@@ -943,6 +964,7 @@ impl Fans {
         by_apex
             .sort_unstable_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)).then(x.2.cmp(&y.2)));
         let mut of_unit = vec![EMPTY; units.len()];
+        let mut overlapping: Vec<u32> = Vec::new();
         let mut next = 0u32;
         for run in by_apex.chunk_by(|x, y| x.0 == y.0) {
             let first = next;
@@ -951,15 +973,24 @@ impl Fans {
                 if i > 0 && ray.1 - run[i - 1].1 >= APEX_ANGLE {
                     id += 1;
                 }
+                if (i > 0 && ray.1 - run[i - 1].1 < OVERLAP_ANGLE) || two_apexes[ray.2 as usize] {
+                    overlapping.push(id);
+                }
                 of_unit[ray.2 as usize] = id;
             }
             let wrap = run[0].1 + 2.0 * std::f64::consts::PI - run[run.len() - 1].1;
+            if run.len() > 1 && wrap < OVERLAP_ANGLE {
+                overlapping.push(first);
+            }
             if id > first && wrap < APEX_ANGLE {
                 // The last fan continues the first one across ±180°.
                 let last = run.iter().rev().take_while(|r| of_unit[r.2 as usize] == id);
                 let last: Vec<u32> = last.map(|r| r.2).collect();
                 for u in last {
                     of_unit[u as usize] = first;
+                }
+                for f in overlapping.iter_mut().filter(|f| **f == id) {
+                    *f = first;
                 }
                 next = id;
             } else {
@@ -985,11 +1016,16 @@ impl Fans {
         for f in 0..next as usize {
             start[f + 1] += start[f];
         }
+        let mut earlier_rule = vec![false; next as usize];
+        for f in overlapping {
+            earlier_rule[f as usize] = true;
+        }
         Fans {
             of_unit,
             rays: rays.into_iter().map(|(_, u, far)| (u, far)).collect(),
             start,
             far,
+            earlier_rule,
         }
     }
 
@@ -1040,6 +1076,14 @@ fn power_of_two_below(x: f64) -> f64 {
 /// of the constraint graph are affected and the count is ETCM's own, while fans down to
 /// 0.01° stay aligned.
 const APEX_ANGLE: f64 = 5.0 * std::f64::consts::PI / 180.0;
+
+/// Rays of a fan closer than this (radians) are nearly overlapping segments, a few ulps
+/// apart: radii that agree to rounding no longer keep one ray's points off the other's
+/// pieces (that needs a radius mismatch below about r·θ²), and the fan rule's shared
+/// shells chase each other by ulps. Such fans keep the earlier rule (`Refiner::cut_etcm`).
+/// (Found by the property tests: two segments from one vertex to (100, 33.33…) and
+/// (33.33…, 11.11…).)
+const OVERLAP_ANGLE: f64 = 1e-6;
 
 /// Vertices where two of `segments` meet at less than `APEX_ANGLE`.
 ///
