@@ -414,11 +414,13 @@ def test_parallel_breaklines(method: str, gap: float) -> None:
     assert tin.vertices.shape[0] - len(pts) == tin.n_steiner
 
 
-# Known shortfall, kept visible: on this 1 m pair ETCM adds 17 points where midpoint
-# bisection adds 14 (at 0.1 m and 1 cm ETCM wins, 31 vs 55 and 34 vs 174). strict, so
-# the mark fails loudly once ETCM stops losing here.
+# Known shortfall, kept visible: on this 1 m pair ETCM adds 15 points where midpoint
+# bisection adds 14 (at 0.1 m and 1 cm ETCM wins, 25 vs 55 and 26 vs 174). ETCM's first
+# pass over one line uses the gap before the other line has any point in it; those long
+# pieces are lost once the other line is cut. strict, so the mark fails loudly once ETCM
+# stops losing here.
 PARALLEL_GAPS = [
-    pytest.param(g, marks=pytest.mark.xfail(strict=True, reason="ETCM 17 vs bisect 14"))
+    pytest.param(g, marks=pytest.mark.xfail(strict=True, reason="ETCM 15 vs bisect 14"))
     if g == 1.0
     else g
     for g in GAPS
