@@ -189,13 +189,12 @@ pub fn crowded(points: &[[f64; 2]], tol: f64) -> Vec<bool> {
         }
         return out;
     }
-    // Non-finite points are within `tol` of nothing; they stay out of the grid's box.
-    let finite: Vec<u32> = (0..points.len() as u32)
-        .filter(|&i| points[i as usize].iter().all(|v| v.is_finite()))
-        .collect();
-    let coords: Vec<[f64; 2]> = finite.iter().map(|&i| points[i as usize]).collect();
     let reach = Cells::new(tol).reach;
-    let grid = BucketGrid::new(&coords, 2.0 * reach);
+    let FiniteGrid {
+        finite,
+        coords,
+        grid,
+    } = FiniteGrid::new(points, reach);
     for (k, &p) in coords.iter().enumerate() {
         if out[finite[k] as usize] {
             continue;
@@ -208,6 +207,30 @@ pub fn crowded(points: &[[f64; 2]], tol: f64) -> Vec<bool> {
         });
     }
     out
+}
+
+/// The finite points in a bucket grid whose windows of `reach` meet at most 2 x 2 buckets.
+/// Non-finite points are within any tolerance of nothing and would stretch the grid's box.
+struct FiniteGrid {
+    /// Index of each gridded point among the caller's points.
+    finite: Vec<u32>,
+    coords: Vec<[f64; 2]>,
+    grid: BucketGrid,
+}
+
+impl FiniteGrid {
+    fn new(points: &[[f64; 2]], reach: f64) -> Self {
+        let finite: Vec<u32> = (0..points.len() as u32)
+            .filter(|&i| points[i as usize].iter().all(|v| v.is_finite()))
+            .collect();
+        let coords: Vec<[f64; 2]> = finite.iter().map(|&i| points[i as usize]).collect();
+        let grid = BucketGrid::new(&coords, 2.0 * reach);
+        FiniteGrid {
+            finite,
+            coords,
+            grid,
+        }
+    }
 }
 
 fn merge_exact(points: &[[f64; 2]]) -> Vec<u32> {
@@ -243,14 +266,13 @@ pub fn nearest_within(reference: &[[f64; 2]], queries: &[[f64; 2]], tol: f64) ->
     }
     let reach = Cells::new(tol).reach;
     let tol2 = tol * tol;
-    // A bucket grid of the finite reference points (no hashing: for a million soundings and
-    // a few thousand line vertices, building a hashed cell index was nearly all the cost).
-    // Non-finite points are within `tol` of nothing and would stretch the grid's box.
-    let finite: Vec<u32> = (0..reference.len() as u32)
-        .filter(|&i| reference[i as usize].iter().all(|v| v.is_finite()))
-        .collect();
-    let coords: Vec<[f64; 2]> = finite.iter().map(|&i| reference[i as usize]).collect();
-    let grid = BucketGrid::new(&coords, 2.0 * reach);
+    // No hashing: for a million soundings and a few thousand line vertices, building a
+    // hashed cell index was nearly all the cost.
+    let FiniteGrid {
+        finite,
+        coords,
+        grid,
+    } = FiniteGrid::new(reference, reach);
     queries
         .iter()
         .map(|&q| {

@@ -248,12 +248,6 @@ pub fn store(conn: &Connection, rtree: &str, plan: Plan) -> rusqlite::Result<()>
     Ok(())
 }
 
-/// [`plan`] and [`store`] in one go.
-pub fn bulk_load(conn: &Connection, rtree: &str, cells: Vec<Cell>) -> rusqlite::Result<()> {
-    let size = node_size(conn, rtree)?;
-    store(conn, rtree, plan(cells, size))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -319,7 +313,8 @@ mod tests {
             })
             .collect();
         let tx = conn.unchecked_transaction().unwrap();
-        bulk_load(&tx, "rtree_t_geom", cells).unwrap();
+        let size = node_size(&tx, "rtree_t_geom").unwrap();
+        store(&tx, "rtree_t_geom", plan(cells, size)).unwrap();
         tx.commit().unwrap();
         conn
     }
