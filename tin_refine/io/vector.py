@@ -237,7 +237,6 @@ def _read(
 
     where = layers.source_name(path, name)
     columns = [z_field] if z_field else []
-    coords = None
     try:
         if _use_arrow():
             meta, fid, wkb, data, coords = _read_arrow(path, name, columns, points)
@@ -249,15 +248,12 @@ def _read(
                 return_fids=True,
                 **layers.open_options(path),
             )
+            coords = _single_points(wkb) if points else None
     except layers.GDAL_ERRORS as exc:
         raise SurveyError(f"{where}: unreadable layer: {layers._one_line(exc)}") from None
     if len(fid) == 0:
         raise SurveyError(f"{where}: layer is empty")
     fid = np.asarray(fid, dtype=np.int64)
-    if points and coords is None and wkb is not None:
-        coords = _single_points(wkb)
-    if coords is None and wkb is None:
-        wkb = _wkb_objects(data.pop())
     geoms = None
     if coords is None:
         try:
@@ -308,9 +304,8 @@ def _use_arrow() -> bool:
 def _read_arrow(path: Path, name: str, columns: list[str], points: bool):
     """Like ``pyogrio.raw.read(..., return_fids=True)`` through Arrow: ``(meta, fid, wkb,
     data, coords)``. For a points layer whose features are all single little-endian points
-    the coordinates come straight from the WKB buffer (``coords``, ``wkb`` None); otherwise
-    ``coords`` is None, ``wkb`` None and the geometry column is the last item of ``data``
-    (turned into WKB objects by the caller only when needed)."""
+    the coordinates come straight from the WKB buffer (``coords``; ``wkb`` None, no object
+    per feature); otherwise ``coords`` is None and ``wkb`` the WKB objects."""
     import pyogrio.raw
 
     meta, table = pyogrio.raw.read_arrow(
@@ -325,8 +320,8 @@ def _read_arrow(path: Path, name: str, columns: list[str], points: bool):
     ]
     geometry = table.column(meta.get("geometry_name") or "wkb_geometry").combine_chunks()
     coords = _arrow_single_points(geometry) if points else None
-    data.append(geometry)
-    return meta, fid, None, data, coords
+    wkb = _wkb_objects(geometry) if coords is None else None
+    return meta, fid, wkb, data, coords
 
 
 def _arrow_single_points(geometry) -> np.ndarray | None:

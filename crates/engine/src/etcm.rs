@@ -1034,7 +1034,7 @@ impl Fans {
         by_apex
             .sort_unstable_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)).then(x.2.cmp(&y.2)));
         let mut of_unit = vec![EMPTY; units.len()];
-        let mut overlapping: Vec<u32> = Vec::new();
+        let mut earlier_rule_fans: Vec<u32> = Vec::new();
         let mut next = 0u32;
         for run in by_apex.chunk_by(|x, y| x.0 == y.0) {
             let first = next;
@@ -1044,13 +1044,13 @@ impl Fans {
                     id += 1;
                 }
                 if (i > 0 && ray.1 - run[i - 1].1 < OVERLAP_ANGLE) || two_apexes[ray.2 as usize] {
-                    overlapping.push(id);
+                    earlier_rule_fans.push(id);
                 }
                 of_unit[ray.2 as usize] = id;
             }
             let wrap = run[0].1 + 2.0 * std::f64::consts::PI - run[run.len() - 1].1;
             if run.len() > 1 && wrap < OVERLAP_ANGLE {
-                overlapping.push(first);
+                earlier_rule_fans.push(first);
             }
             if id > first && wrap < APEX_ANGLE {
                 // The last fan continues the first one across ±180°.
@@ -1059,7 +1059,7 @@ impl Fans {
                 for u in last {
                     of_unit[u as usize] = first;
                 }
-                for f in overlapping.iter_mut().filter(|f| **f == id) {
+                for f in earlier_rule_fans.iter_mut().filter(|f| **f == id) {
                     *f = first;
                 }
                 next = id;
@@ -1087,7 +1087,7 @@ impl Fans {
             start[f + 1] += start[f];
         }
         let mut earlier_rule = vec![false; next as usize];
-        for f in overlapping {
+        for f in earlier_rule_fans {
             earlier_rule[f as usize] = true;
         }
         Fans {
