@@ -117,7 +117,10 @@ pub fn conforming_delaunay(
         .filter(|(s, _)| s[0] != s[1])
         .unzip();
     drop(internal);
-    let coords: Vec<[f64; 2]> = order.iter().map(|&i| points[i as usize]).collect();
+    // Room for the vertices noding and refinement will add (ETCM adds about one per
+    // segment, bisection 1.6), so the mesh arrays do not move while they grow.
+    let mut coords: Vec<[f64; 2]> = Vec::with_capacity(n_kept + 2 * nonzero.len() + 1024);
+    coords.extend(order.iter().map(|&i| points[i as usize]));
     let check_and_merge = clock.lap();
     let mut tri = Triangulation::in_given_order(coords)?;
     let delaunay = clock.lap();

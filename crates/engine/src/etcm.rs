@@ -20,9 +20,10 @@
 //! 3. otherwise cut it by the method's rule (`etcm`, `sapidis` or `bisect`);
 //! 4. every finished edge that an insertion flips away goes back on the stack.
 
-use crate::hash::{FastMap, FastSet};
+use crate::finished::FinishedEdges;
+use crate::hash::FastSet;
 use crate::insert::{locate, Location};
-use crate::mesh::{edge_key, next_halfedge, prev_halfedge, Mesh, EMPTY, GHOST};
+use crate::mesh::{next_halfedge, prev_halfedge, Mesh, EMPTY, GHOST};
 use crate::order::hilbert_keys;
 use crate::predicates::{incircle, orient2d};
 use crate::triangulate::Triangulation;
@@ -81,7 +82,7 @@ pub struct Refiner<'t> {
     tri: &'t mut Triangulation,
     method: Method,
     max_steiner: usize,
-    finished: FastMap<u64, u32>,
+    finished: FinishedEdges,
     remain: Vec<Piece>,
     /// Per segment: its end where it meets another segment at a small angle, or `EMPTY`
     /// (see `snapped_cut`).
@@ -163,7 +164,7 @@ impl<'t> Refiner<'t> {
             tri,
             method,
             max_steiner,
-            finished: FastMap::default(),
+            finished: FinishedEdges::with_capacity(first_steiner as usize, 2 * units.len()),
             remain,
             segment_apex,
             fans,
@@ -199,7 +200,7 @@ impl<'t> Refiner<'t> {
         let mut edges: Vec<([u32; 2], u32)> = self
             .finished
             .iter()
-            .map(|(&k, &u)| ([(k >> 32) as u32, k as u32], self.unit_segment[u as usize]))
+            .map(|(edge, u)| (edge, self.unit_segment[u as usize]))
             .collect();
         edges.sort_unstable();
         edges
@@ -771,7 +772,7 @@ impl<'t> Refiner<'t> {
     fn requeue_removed(&mut self, by: u32) {
         let mut removed = self.tri.inserter.take_removed();
         for &[u, w] in &removed {
-            if let Some(segment) = self.finished.remove(&edge_key(u, w)) {
+            if let Some(segment) = self.finished.remove(u, w) {
                 self.stats.segments_requeued += 1;
                 self.contested[segment as usize] = true;
                 self.contested[by as usize] = true;
@@ -792,7 +793,7 @@ impl<'t> Refiner<'t> {
     }
 
     fn mark(&mut self, a: u32, b: u32, segment: u32) {
-        self.finished.entry(edge_key(a, b)).or_insert(segment);
+        self.finished.insert_if_absent(a, b, segment);
     }
 
     fn push(&mut self, a: u32, b: u32, segment: u32) {

@@ -8,6 +8,7 @@ pub mod conform;
 pub mod contour;
 pub mod error;
 pub mod etcm;
+pub mod finished;
 pub mod grid;
 pub mod hash;
 pub mod input;

@@ -32,9 +32,12 @@ impl Triangulation {
         Self::build(coords, &order)
     }
 
+    /// Room is made for as many vertices as `coords` has capacity: callers that will add
+    /// points (refinement) reserve it there, so that the mesh arrays never move while
+    /// they grow. A move of a block on huge pages splits them back into small ones.
     fn build(coords: Vec<[f64; 2]>, order: &[u32]) -> Result<Self, Error> {
-        let mut mesh = Mesh::with_capacity(coords.len());
-        mesh.vertex_edge = vec![EMPTY; coords.len()];
+        let mut mesh = Mesh::with_capacity(coords.capacity());
+        mesh.vertex_edge.resize(coords.len(), EMPTY);
         mesh.coords = coords;
         let seed = first_triangle(&mesh.coords, order)?;
         build_seed(&mut mesh, seed);

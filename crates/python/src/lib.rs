@@ -2,6 +2,11 @@
 //! All checking of shapes and dtypes happens in `tin_refine/api.py` before the call;
 //! here arrays arrive C-contiguous float64 (N, 2) and int64 (M, 2).
 
+mod huge_pages;
+
+#[global_allocator]
+static ALLOCATOR: huge_pages::HugePageAlloc = huge_pages::HugePageAlloc;
+
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
