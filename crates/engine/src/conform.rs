@@ -2,12 +2,12 @@
 //! check input → merge duplicates → node crossings → Delaunay → refine → flat output.
 
 use crate::error::Error;
-use crate::etcm::{split_units, BudgetExceeded, Method, RefineStats, Refiner, Units};
+use crate::etcm::{split_units, BudgetExceeded, Method, Plan, RefineStats, Refiner, Units};
 use crate::input::check_input;
 use crate::insert::{locate, Location as Walked};
 use crate::interp::{interpolate, value_in, Location as At, Outside as InterpOutside};
 use crate::mesh::EMPTY;
-use crate::noding::node_segments;
+use crate::noding::{node_segments, node_segments_of, NodingResult};
 use crate::order::{dedupe_and_order, PointOrder};
 use crate::triangulate::Triangulation;
 
@@ -40,6 +40,9 @@ pub struct Stats {
     pub timings: Timings,
 }
 
+/// Wall-clock seconds of the stages on the calling thread. Noding of large inputs runs on
+/// a second thread during `delaunay`; `noding` is then only what is left after it (the
+/// wait, if the triangulation finished first, and the crossing vertices' insertion).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Timings {
     pub check_and_merge: f64,
@@ -91,12 +94,26 @@ pub fn conforming_delaunay(
     segments: &[[i64; 2]],
     options: &Options,
 ) -> Result<Conformed, Error> {
+    let beside = points.len() + segments.len() >= BESIDE_FROM;
+    conform(points, segments, options, beside)
+}
+
+/// [`conforming_delaunay`], noding on a second thread when `beside` (and there are
+/// segments), otherwise on this one; the result is the same.
+fn conform(
+    points: &[[f64; 2]],
+    segments: &[[i64; 2]],
+    options: &Options,
+    beside: bool,
+) -> Result<Conformed, Error> {
     let mut clock = Clock::start();
     check_input(points, segments)?;
     // The mesh numbers its vertices in insertion (BRIO) order, not input order: ids then
     // follow the Hilbert curve, so the coordinates and triangles that a walk, a flip or a
     // rotation around a vertex touches are close in memory. With input order every such
     // access is a cache miss at 1e6 points. `order[v]` is the input row of mesh vertex v.
+    // (Ids in pure Hilbert order, inserted in BRIO order, made the triangulation 6 %
+    // slower at 1e6: its reads of the points being inserted no longer stream.)
     let PointOrder {
         duplicate_of: dup,
         order,
@@ -117,24 +134,67 @@ pub fn conforming_delaunay(
         .filter(|(s, _)| s[0] != s[1])
         .unzip();
     drop(internal);
-    // Room for the vertices noding and refinement will add (ETCM adds about one per
-    // segment, bisection 1.6), so the mesh arrays do not move while they grow.
-    let mut coords: Vec<[f64; 2]> = Vec::with_capacity(n_kept + 2 * nonzero.len() + 1024);
-    coords.extend(order.iter().map(|&i| points[i as usize]));
+    // Noding, and the refinement plan when noding makes no vertex, need the coordinates
+    // only: for large inputs they are made on a second thread beside the triangulation.
+    let gather = || order.iter().map(|&i| points[i as usize]);
+    let early_job = || {
+        let copy = if nonzero.is_empty() {
+            Vec::new()
+        } else {
+            gather().collect()
+        };
+        node_and_plan(copy, &nonzero)
+    };
+    let triangulate = || {
+        // Room for the vertices noding and refinement will add (ETCM adds about one per
+        // segment, bisection 1.6), so the mesh arrays do not move while they grow.
+        let mut coords: Vec<[f64; 2]> = Vec::with_capacity(n_kept + 2 * nonzero.len() + 1024);
+        coords.extend(gather());
+        Triangulation::in_given_order(coords)
+    };
     let check_and_merge = clock.lap();
-    let mut tri = Triangulation::in_given_order(coords)?;
+    let (built, (early, plan)) = if beside && !nonzero.is_empty() {
+        std::thread::scope(|scope| {
+            let job = scope.spawn(early_job);
+            let built = triangulate();
+            let early = job
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            (built, early)
+        })
+    } else {
+        let early = early_job();
+        (triangulate(), early)
+    };
+    let mut tri = built?;
     let delaunay = clock.lap();
-    // Split at input vertices lying on segments before noding, so crossings are computed
-    // between the pieces that refinement will embed, and a vertex on a segment is always
-    // a vertex of its chain even where a rounded crossing later bends the piece.
-    let split = split_units(&tri.mesh, &nonzero);
-    let noded = node_segments(&tri.mesh.coords, &split.ends);
-    for &p in &noded.points[n_kept..] {
-        let hint = tri.inserter.hint;
-        tri.add_vertex(p, hint);
-    }
+    let (split, noded) = if plan.is_some() {
+        // No crossing: the noded pieces are the units. A vertex lying on one is found by
+        // the pieces' own walks in refinement (and split at there), so the walk along
+        // every segment that `split_units` makes is not needed.
+        let split = Units {
+            ends: Vec::new(),
+            owner: (0..nonzero.len() as u32).collect(),
+            on_vertices: early.touches,
+            merged: 0,
+        };
+        (split, early)
+    } else {
+        // Crossings: split at input vertices lying on segments before noding again, so
+        // crossings are computed between the pieces that refinement will embed, and a
+        // vertex on a segment is always a vertex of its chain even where a rounded
+        // crossing later bends the piece.
+        drop(early);
+        let split = split_units(&tri.mesh, &nonzero);
+        let noded = node_segments(&tri.mesh.coords, &split.ends);
+        for &p in &noded.points[n_kept..] {
+            let hint = tri.inserter.hint;
+            tri.add_vertex(p, hint);
+        }
+        (split, noded)
+    };
     // The mesh owns the coordinates now; noding's copy would only add to the peak.
-    let n_crossing_vertices = noded.points.len() - n_kept;
+    let n_crossing_vertices = noded.points.len().saturating_sub(n_kept);
     let mut noded = noded;
     noded.points = Vec::new();
     let input_of = |k: u32| nonzero_input[split.owner[noded.parent[k as usize] as usize] as usize];
@@ -145,13 +205,16 @@ pub fn conforming_delaunay(
     // Without crossings the noded pieces are the split units already. A crossing noded at
     // a piece's end (or at a new vertex) makes pieces that may run through other vertices.
     let no_new_vertices = n_crossing_vertices == 0 && noded.crossings_at_ends == 0;
-    let mut refiner = Refiner::new(
-        &mut tri,
-        &noded.segments,
-        options.method,
-        budget,
-        no_new_vertices,
-    );
+    let mut refiner = match plan {
+        Some(plan) => Refiner::with_plan(&mut tri, plan, options.method, budget),
+        None => Refiner::new(
+            &mut tri,
+            &noded.segments,
+            options.method,
+            budget,
+            no_new_vertices,
+        ),
+    };
     let budget_exceeded = refiner.run().err();
     let refine = clock.lap();
     // Back to output numbering: input rows, then noding's and refinement's vertices in the
@@ -198,7 +261,7 @@ pub fn conforming_delaunay(
         crossings_noded: noded.crossings + noded.crossings_at_ends,
         noding_unresolved: noded.unresolved,
         zero_length_dropped: segments.len() - nonzero.len(),
-        duplicate_segments_dropped: split.merged + noded.duplicate_segments,
+        duplicate_segments_dropped: split.merged + noded.duplicate_segments + noded.overlaps,
         flips: tri.inserter.flips,
         refine: refine_stats,
         timings: Timings {
@@ -236,6 +299,22 @@ pub fn conforming_delaunay(
     };
     out.stats.timings.output = clock.lap();
     Ok(out)
+}
+
+/// Inputs from this size on (points plus segments) are noded on a second thread while
+/// the triangulation is built; below it a thread costs more than it saves. At 1e6 points
+/// this takes noding (40 ms), the walk along every segment that noding needed first
+/// (45 ms, now left to refinement when nothing crosses) and refinement's plan (20 ms)
+/// off the critical path.
+const BESIDE_FROM: usize = 20_000;
+
+/// Nodes `segments` on `coords` (which it keeps as the noding's points) and, when noding
+/// made no crossing, plans the refinement of the noded pieces as units.
+fn node_and_plan(coords: Vec<[f64; 2]>, segments: &[[u32; 2]]) -> (NodingResult, Option<Plan>) {
+    let noded = node_segments_of(coords, segments);
+    let crossed = noded.crossings > 0 || noded.crossings_at_ends > 0 || noded.unresolved > 0;
+    let plan = (!crossed).then(|| Plan::new(&noded.points, Units::as_given(&noded.segments)));
+    (noded, plan)
 }
 
 /// Lap timer for the stage timings.
@@ -341,6 +420,78 @@ mod tests {
 
     fn same_bits(a: &[f64], b: &[f64]) -> bool {
         a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+    }
+
+    /// Points on a jittered grid, segments between near neighbours (a few through grid
+    /// points, two crossing), and the same segments again reversed: every path of noding.
+    fn crowded_case(crossing: bool) -> (Vec<[f64; 2]>, Vec<[i64; 2]>) {
+        let side = 150i64;
+        let mut s = 0x9e37_79b9u64;
+        let mut jitter = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 40) as f64 / (1u64 << 24) as f64 * 0.3
+        };
+        let mut points = Vec::new();
+        for i in 0..side {
+            for j in 0..side {
+                // Every third row is left exact, so segments along it run through points.
+                let (dx, dy) = if i % 3 == 0 {
+                    (0.0, 0.0)
+                } else {
+                    (jitter(), jitter())
+                };
+                points.push([j as f64 + dx, i as f64 + dy]);
+            }
+        }
+        let id = |i: i64, j: i64| i * side + j;
+        let mut segments = Vec::new();
+        for k in 0..side / 3 - 1 {
+            segments.push([id(3 * k, 1), id(3 * k, 5)]);
+            segments.push([id(3 * k + 1, 7), id(3 * k + 2, 9)]);
+        }
+        if crossing {
+            segments.push([id(40, 40), id(44, 44)]);
+            segments.push([id(40, 44), id(44, 40)]);
+        }
+        (points, segments)
+    }
+
+    #[test]
+    fn noding_beside_the_triangulation_gives_the_same_mesh() {
+        for crossing in [false, true] {
+            let (points, segments) = crowded_case(crossing);
+            let options = Options::default();
+            let alone = conform(&points, &segments, &options, false).unwrap();
+            let beside = conform(&points, &segments, &options, true).unwrap();
+            assert_eq!(alone.vertices, beside.vertices);
+            assert_eq!(alone.triangles, beside.triangles);
+            assert_eq!(alone.constraint_edges, beside.constraint_edges);
+            assert_eq!(
+                alone.constraint_edge_segment,
+                beside.constraint_edge_segment
+            );
+            assert_eq!(alone.added_vertex_segment, beside.added_vertex_segment);
+            assert_eq!(alone.stats.refine, beside.stats.refine);
+            assert_eq!(alone.stats.crossings_noded, usize::from(crossing));
+            assert!(
+                alone.stats.refine.split_at_vertices > 0,
+                "segments through points"
+            );
+            let report = crate::validate::validate(
+                &alone.vertices,
+                &alone.triangles,
+                &alone.constraint_edges,
+                alone.n_input,
+                &segments
+                    .iter()
+                    .map(|s| [s[0] as u32, s[1] as u32])
+                    .collect::<Vec<_>>(),
+                &alone.duplicate_of,
+            );
+            assert!(report.is_valid(), "{report:?}");
+        }
     }
 
     proptest! {

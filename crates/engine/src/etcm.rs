@@ -105,46 +105,29 @@ pub struct Refiner<'t> {
     pub stats: RefineStats,
 }
 
-/// Where a piece leaves its end vertex.
-enum Start {
-    /// The piece is already an edge.
-    Edge,
-    /// A vertex lies exactly on the piece, next to the end.
-    Through(u32),
-    /// The piece enters this (endpoint) triangle.
-    Crossing(u32),
+/// What refinement knows of its units before it starts: their processing order, the
+/// small-angle apexes and the fans. It depends on the coordinates alone, not on the mesh,
+/// so `conform` can make it on a second thread while the triangulation is built.
+pub struct Plan {
+    units: Vec<[u32; 2]>,
+    unit_segment: Vec<u32>,
+    on_vertices: usize,
+    remain: Vec<Piece>,
+    segment_apex: Vec<u32>,
+    fans: Fans,
 }
 
-impl<'t> Refiner<'t> {
-    /// `segments` are [a, b] vertex pairs of `tri`, already noded (no two cross).
-    /// `segments_are_units`: the caller guarantees no vertex lies on any segment's
-    /// interior and no two segments repeat, so the split walk can be skipped.
-    pub fn new(
-        tri: &'t mut Triangulation,
-        segments: &[[u32; 2]],
-        method: Method,
-        max_steiner: usize,
-        segments_are_units: bool,
-    ) -> Self {
+impl Plan {
+    /// `coords` are the vertex coordinates the mesh will have when refinement starts.
+    pub fn new(coords: &[[f64; 2]], units: Units) -> Self {
         let Units {
             ends: units,
             owner: unit_segment,
             on_vertices,
             ..
-        } = if segments_are_units {
-            Units {
-                ends: segments
-                    .iter()
-                    .map(|&[a, b]| [a.min(b), a.max(b)])
-                    .collect(),
-                owner: (0..segments.len() as u32).collect(),
-                ..Units::default()
-            }
-        } else {
-            split_units(&tri.mesh, segments)
-        };
-        let remain = canonical_pieces(&tri.mesh, &units);
-        let apexes = small_angle_apexes(&tri.mesh, &units);
+        } = units;
+        let remain = canonical_pieces(coords, &units);
+        let apexes = small_angle_apexes(coords, &units);
         let segment_apex = units
             .iter()
             .map(|&[a, b]| match (apexes.contains(&a), apexes.contains(&b)) {
@@ -157,7 +140,64 @@ impl<'t> Refiner<'t> {
             .iter()
             .map(|&[a, b]| apexes.contains(&a) && apexes.contains(&b))
             .collect();
-        let fans = Fans::new(&tri.mesh, &units, &segment_apex, &two_apexes);
+        let fans = Fans::new(coords, &units, &segment_apex, &two_apexes);
+        Plan {
+            units,
+            unit_segment,
+            on_vertices,
+            remain,
+            segment_apex,
+            fans,
+        }
+    }
+}
+
+/// Where a piece leaves its end vertex.
+enum Start {
+    /// The piece is already an edge.
+    Edge,
+    /// A vertex lies exactly on the piece, next to the end.
+    Through(u32),
+    /// The piece enters this (endpoint) triangle.
+    Crossing(u32),
+}
+
+impl<'t> Refiner<'t> {
+    /// `segments` are [a, b] vertex pairs of `tri`, already noded (no two cross).
+    /// `segments_are_units`: the caller guarantees no two segments overlap or repeat, so
+    /// the split walk can be skipped. A vertex lying on a segment is then met by the
+    /// pieces' own walks and split at there (`Start::Through`).
+    pub fn new(
+        tri: &'t mut Triangulation,
+        segments: &[[u32; 2]],
+        method: Method,
+        max_steiner: usize,
+        segments_are_units: bool,
+    ) -> Self {
+        let units = if segments_are_units {
+            Units::as_given(segments)
+        } else {
+            split_units(&tri.mesh, segments)
+        };
+        let plan = Plan::new(&tri.mesh.coords, units);
+        Self::with_plan(tri, plan, method, max_steiner)
+    }
+
+    /// Refinement of `plan`'s units, which must be made on `tri`'s coordinates.
+    pub fn with_plan(
+        tri: &'t mut Triangulation,
+        plan: Plan,
+        method: Method,
+        max_steiner: usize,
+    ) -> Self {
+        let Plan {
+            units,
+            unit_segment,
+            on_vertices,
+            remain,
+            segment_apex,
+            fans,
+        } = plan;
         let first_steiner = tri.mesh.coords.len() as u32;
         tri.inserter.record_removed = true;
         Refiner {
@@ -827,6 +867,21 @@ pub struct Units {
     pub merged: usize,
 }
 
+impl Units {
+    /// `segments` taken as the units, each oriented from its lower id (the caller
+    /// guarantees that none repeats or overlaps another).
+    pub fn as_given(segments: &[[u32; 2]]) -> Self {
+        Units {
+            ends: segments
+                .iter()
+                .map(|&[a, b]| [a.min(b), a.max(b)])
+                .collect(),
+            owner: (0..segments.len() as u32).collect(),
+            ..Units::default()
+        }
+    }
+}
+
 pub fn split_units(mesh: &Mesh, segments: &[[u32; 2]]) -> Units {
     let mut units: Vec<([u32; 2], u32)> = Vec::with_capacity(segments.len());
     let mut on_vertices = 0;
@@ -920,10 +975,10 @@ fn vertices_on_segment(mesh: &Mesh, a: u32, b: u32) -> Vec<u32> {
 /// Units ordered along the Hilbert curve of their midpoints, then by ids. Orientation and
 /// order depend only on the set of segments, so swapping endpoints or shuffling the input
 /// gives the same mesh bit for bit. The stack pops from the end, so the order is reversed.
-fn canonical_pieces(mesh: &Mesh, units: &[[u32; 2]]) -> Vec<Piece> {
+fn canonical_pieces(coords: &[[f64; 2]], units: &[[u32; 2]]) -> Vec<Piece> {
     let mids: Vec<[f64; 2]> = units
         .iter()
-        .map(|&[a, b]| scale(add(mesh.point(a), mesh.point(b)), 0.5))
+        .map(|&[a, b]| scale(add(coords[a as usize], coords[b as usize]), 0.5))
         .collect();
     let ids: Vec<u32> = (0..units.len() as u32).collect();
     let keys = hilbert_keys(&mids, &ids);
@@ -1020,7 +1075,12 @@ struct Fans {
 }
 
 impl Fans {
-    fn new(mesh: &Mesh, units: &[[u32; 2]], segment_apex: &[u32], two_apexes: &[bool]) -> Self {
+    fn new(
+        coords: &[[f64; 2]],
+        units: &[[u32; 2]],
+        segment_apex: &[u32],
+        two_apexes: &[bool],
+    ) -> Self {
         let mut by_apex: Vec<(u32, f64, u32)> = units
             .iter()
             .zip(segment_apex)
@@ -1028,7 +1088,7 @@ impl Fans {
             .filter(|&(_, (_, &c))| c != EMPTY)
             .map(|(u, (&[a, b], &c))| {
                 let far = if c == a { b } else { a };
-                let d = sub(mesh.point(far), mesh.point(c));
+                let d = sub(coords[far as usize], coords[c as usize]);
                 (c, d[1].atan2(d[0]), u as u32)
             })
             .collect();
@@ -1161,8 +1221,8 @@ const OVERLAP_ANGLE: f64 = 1e-6;
 /// Only vertices that end two or more segments can qualify, so those are found first with a
 /// degree count; their segment directions are then sorted by vertex and angle. (A map from
 /// vertex to a vector of angles cost a heap allocation per vertex: 0.1 s at 1e6 points.)
-fn small_angle_apexes(mesh: &Mesh, segments: &[[u32; 2]]) -> FastSet<u32> {
-    let mut degree = vec![0u8; mesh.coords.len()];
+fn small_angle_apexes(coords: &[[f64; 2]], segments: &[[u32; 2]]) -> FastSet<u32> {
+    let mut degree = vec![0u8; coords.len()];
     for &[a, b] in segments {
         for v in [a, b] {
             degree[v as usize] = degree[v as usize].saturating_add(1);
@@ -1170,7 +1230,7 @@ fn small_angle_apexes(mesh: &Mesh, segments: &[[u32; 2]]) -> FastSet<u32> {
     }
     let mut directions: Vec<(u32, f64)> = Vec::new();
     for &[a, b] in segments {
-        let (pa, pb) = (mesh.point(a), mesh.point(b));
+        let (pa, pb) = (coords[a as usize], coords[b as usize]);
         if degree[a as usize] >= 2 {
             directions.push((a, (pb[1] - pa[1]).atan2(pb[0] - pa[0])));
         }
@@ -1324,7 +1384,7 @@ mod test {
         let ids: Vec<u32> = (0..coords.len() as u32).collect();
         let tri = Triangulation::new(coords, &ids).unwrap();
         let segments = [[0, 1], [0, 2], [4, 5], [4, 6], [7, 8], [9, 10], [9, 11]];
-        let mut apexes: Vec<u32> = small_angle_apexes(&tri.mesh, &segments)
+        let mut apexes: Vec<u32> = small_angle_apexes(&tri.mesh.coords, &segments)
             .into_iter()
             .collect();
         apexes.sort_unstable();

@@ -46,6 +46,9 @@ pub struct NodingResult {
     pub vertex_parents: Vec<[u32; 2]>,
     /// Crossing vertices created. Splits at existing vertices (touches) are not counted.
     pub crossings: usize,
+    /// Splits of a piece at an existing vertex lying in its interior (the ends of
+    /// T-junctions and of collinear overlaps).
+    pub touches: usize,
     /// Proper crossings that rounded onto (within a few ulps of) an input point, an end of
     /// one of the two pieces or another one, and were noded there, without a new vertex.
     pub crossings_at_ends: usize,
@@ -67,8 +70,13 @@ pub struct NodingResult {
 /// `segments` index into `points`; indices must be valid and duplicate points merged (no two
 /// distinct indices used by segments at the same position).
 pub fn node_segments(points: &[[f64; 2]], segments: &[[u32; 2]]) -> NodingResult {
+    node_segments_of(points.to_vec(), segments)
+}
+
+/// [`node_segments`] on points it may keep: they become `NodingResult::points`.
+pub fn node_segments_of(points: Vec<[f64; 2]>, segments: &[[u32; 2]]) -> NodingResult {
     let mut out = NodingResult {
-        points: points.to_vec(),
+        points,
         ..Default::default()
     };
     let mut pieces = input_pieces(segments, &mut out);
@@ -79,6 +87,7 @@ pub fn node_segments(points: &[[f64; 2]], segments: &[[u32; 2]]) -> NodingResult
             // The crossings found belong to pieces about to be split: scan again. One scan
             // suffices: touch splits make no vertex, and every endpoint inside a piece was
             // found in that piece's parent (see `split_at_touches`).
+            out.touches += contacts.touches.len();
             pieces = split_at_touches(&mut out, &pieces, &contacts.touches);
             contacts = find_contacts(&out.points, &pieces);
             debug_assert!(
