@@ -354,6 +354,28 @@ def near_pairs(
     return out
 
 
+def acute_apex(points: Any, segments: Any, limit_deg: float = 60.0) -> bool:
+    """Do two segments meet at a shared end at less than ``limit_deg``?  Sapidis' rule
+    cuts each at its own endpoint circle, so at such an apex the cuts of the two destroy
+    each other's edges ever closer to it (the chase ETCM's fan rule and bisection's shells
+    end); that baseline may run out of budget there."""
+    pts = np.asarray(points, dtype=np.float64)
+    segs = np.asarray(segments, dtype=np.int64).reshape(-1, 2)
+    rays: dict[int, list[np.ndarray]] = {}
+    for a, b in segs.tolist():
+        if a != b and not np.array_equal(pts[a], pts[b]):
+            rays.setdefault(a, []).append(pts[b] - pts[a])
+            rays.setdefault(b, []).append(pts[a] - pts[b])
+    cos_limit = np.cos(np.radians(limit_deg))
+    for directions in rays.values():
+        units = [d / np.hypot(*d) for d in directions]
+        for i in range(len(units)):
+            for j in range(i + 1, len(units)):
+                if float(np.dot(units[i], units[j])) > cos_limit:
+                    return True
+    return False
+
+
 def near_degenerate(points: Any, segments: Any, rel: float = 1e-7) -> bool:
     """Does some input point come within ``rel`` x (segment length) of a segment without
     lying exactly on it?  Conforming such a segment takes Steiner points on the scale of

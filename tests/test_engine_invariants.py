@@ -24,12 +24,14 @@ MAX_STEINER = 5_000  # far more than these small inputs need; keeps a runaway bo
 
 def _run(points: Any, segments: Any, method: str) -> Any:
     """Run one method.  The baselines (sapidis, bisect) may run out of budget where an
-    input point lies within float noise of a segment (see support.near_degenerate);
-    etcm never may, and nobody may on a well-separated input."""
+    input point lies within float noise of a segment (see support.near_degenerate), and
+    sapidis where two segments meet at an acute angle (support.acute_apex); etcm never
+    may, and nobody may on a well-separated input."""
     try:
         return triangulate(points, segments, method, max_steiner=MAX_STEINER, timeout=20.0)
     except tin_refine.SteinerBudgetError:
-        if method == "etcm" or not support.near_degenerate(points, segments):
+        chase = method == "sapidis" and support.acute_apex(points, segments)
+        if method == "etcm" or not (chase or support.near_degenerate(points, segments)):
             raise
         event(f"{method} ran out of Steiner budget on a near-degenerate input")
         return None

@@ -137,6 +137,23 @@ CASES: dict[str, tuple[list[list[float]], list[list[int]]]] = {
         [_FAN_BOTH_ENDS.get(i, [0.0, 0.0]) for i in range(22)],
         [[0, 12], [0, 21], [5, 21]],
     ),
+    # Thorough profile, etcm and bisect ran out of budget: row 2, (6, 5) * 100/9, lies
+    # 2e-15 (a tenth of an ulp) off segment 5-6 from (3, 1) * 100/9 to (100, 100), and
+    # 2-5 and 2-6 run along it: a sliver of three segments. Row 2 is now a near touch of
+    # 5-6, which is split there (and then repeats the other two).
+    "segment_one_ulp_past_the_vertex_of_two_others": (
+        [
+            [0.0, 0.0],
+            [0.0, 0.0],
+            [200 / 3, 500 / 9],
+            [0.0, 0.0],
+            [0.0, 0.0],
+            [100 / 3, 100 / 9],
+            [100.0, 100.0],
+            [100 / 3, 0.0],
+        ],
+        [[2, 5], [2, 6], [5, 6]],
+    ),
 }
 
 

@@ -235,7 +235,6 @@ fn conform(
     });
     let mut edges: Vec<([u32; 2], u32)> = refiner
         .constraint_edges()
-        .into_iter()
         .map(|([a, b], s)| {
             let (a, b) = (external(a), external(b));
             ([a.min(b), a.max(b)], input_of(s))

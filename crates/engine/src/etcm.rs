@@ -235,15 +235,12 @@ impl<'t> Refiner<'t> {
         self.unit_segment[unit as usize]
     }
 
-    /// Finished edges as (vertex pair, segment), sorted by vertex pair.
-    pub fn constraint_edges(&self) -> Vec<([u32; 2], u32)> {
-        let mut edges: Vec<([u32; 2], u32)> = self
-            .finished
+    /// Finished edges as ([lower id, higher id], segment), in no particular order (the
+    /// caller renumbers them and sorts them then).
+    pub fn constraint_edges(&self) -> impl Iterator<Item = ([u32; 2], u32)> + '_ {
+        self.finished
             .iter()
             .map(|(edge, u)| (edge, self.unit_segment[u as usize]))
-            .collect();
-        edges.sort_unstable();
-        edges
     }
 
     /// Embeds or cuts one piece. A cut adds at most one point, so the budget is checked

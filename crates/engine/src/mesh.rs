@@ -8,6 +8,10 @@
 //!        a---e-->b
 //! ```
 //!
+//! (Corners and twins interleaved per triangle, one cache line per triangle read, made
+//! the triangulation of 1e6 points 9 % slower: the index arithmetic costs more than the
+//! second line, which the prefetcher streams in beside the first.)
+//!
 //! The convex hull is closed by *ghost triangles*: every hull edge a→b (interior on its
 //! left) has a twin b→a in a triangle (b, a, GHOST) whose third vertex is the vertex at
 //! infinity. Every half-edge therefore has a twin, rotation around any vertex is a closed

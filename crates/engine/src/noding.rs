@@ -83,17 +83,16 @@ pub fn node_segments_of(points: Vec<[f64; 2]>, segments: &[[u32; 2]]) -> NodingR
     let mut vertex_at: Option<PointIndex> = None;
     for round in 0..=MAX_ROUNDS {
         let mut contacts = find_contacts(&out.points, &pieces);
-        if !contacts.touches.is_empty() {
-            // The crossings found belong to pieces about to be split: scan again. One scan
-            // suffices: touch splits make no vertex, and every endpoint inside a piece was
-            // found in that piece's parent (see `split_at_touches`).
+        // The crossings found belong to pieces about to be split: scan again. One scan
+        // suffices for exact touches (they make no vertex, and every endpoint inside a
+        // piece was found in that piece's parent, see `split_at_touches`); a piece bent
+        // by a near touch may come within the tolerance of one more endpoint.
+        let mut touch_scans = 0;
+        while !contacts.touches.is_empty() && touch_scans < MAX_ROUNDS {
             out.touches += contacts.touches.len();
             pieces = split_at_touches(&mut out, &pieces, &contacts.touches);
             contacts = find_contacts(&out.points, &pieces);
-            debug_assert!(
-                contacts.touches.is_empty(),
-                "touch splits reach a fixed point"
-            );
+            touch_scans += 1;
         }
         let crossings = contacts.crossings;
         if crossings.is_empty() {
@@ -196,10 +195,47 @@ fn strictly_inside(p: [f64; 2], q: [f64; 2], x: [f64; 2]) -> bool {
     (p[k] < x[k] && x[k] < q[k]) || (q[k] < x[k] && x[k] < p[k])
 }
 
-/// Cheap rejection before the predicates; exact, since it only compares coordinates.
+/// Cheap rejection before the predicates: do the boxes of `pq` and `rs`, grown by
+/// `slack`, overlap? (Grown, or a near touch of a horizontal piece would be missed.)
 #[inline]
-fn boxes_overlap(p: [f64; 2], q: [f64; 2], r: [f64; 2], s: [f64; 2]) -> bool {
-    (0..2).all(|k| p[k].min(q[k]) <= r[k].max(s[k]) && r[k].min(s[k]) <= p[k].max(q[k]))
+fn boxes_overlap(p: [f64; 2], q: [f64; 2], r: [f64; 2], s: [f64; 2], slack: f64) -> bool {
+    (0..2).all(|k| {
+        p[k].min(q[k]) - slack <= r[k].max(s[k]) && r[k].min(s[k]) - slack <= p[k].max(q[k])
+    })
+}
+
+/// Distance, in ulps of the coordinates' magnitude, within which an endpoint counts as
+/// lying on another piece (a *near touch*). Rounding cannot tell such a point from one on
+/// the line, and refinement cannot either: a segment passing an ulp from a vertex of two
+/// segments that run along it (a sliver of three segments) made every method, ETCM
+/// included, cut towards that vertex until the Steiner budget ran out.
+const NEAR_ULPS: f64 = 4.0;
+
+/// Largest distance of a near touch to a piece whose coordinates reach `magnitude`.
+#[inline]
+fn near_distance(magnitude: f64) -> f64 {
+    NEAR_ULPS * f64::EPSILON * magnitude
+}
+
+#[inline]
+fn magnitude(p: [f64; 2], q: [f64; 2]) -> f64 {
+    p[0].abs().max(p[1].abs()).max(q[0].abs()).max(q[1].abs())
+}
+
+/// `side` = orient2d(p, q, x), or zero when `x` lies within `near` of the line `pq`
+/// (`side` is twice the area, so |side| / |pq| is the distance).
+#[inline]
+fn snapped(side: f64, p: [f64; 2], q: [f64; 2], near: f64) -> f64 {
+    let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+    // |dx| + |dy| >= |pq|: the cheap test lets almost every side through untouched.
+    if side == 0.0 || side.abs() > near * (dx.abs() + dy.abs()) {
+        return side;
+    }
+    if side.abs() <= near * dx.hypot(dy) {
+        0.0
+    } else {
+        side
+    }
 }
 
 /// The crossing of two properly crossing segments, rounded to `f64`.
@@ -259,8 +295,9 @@ fn find_contacts(points: &[[f64; 2]], pieces: &[Piece]) -> Contacts {
                 }
                 seen_by[j] = i as u32;
                 let [r, s] = ends[j];
-                if boxes_overlap(p, q, r, s) {
-                    record_contact(&mut found, pieces, &ends, i, j);
+                let near = near_distance(magnitude(p, q).max(magnitude(r, s)));
+                if boxes_overlap(p, q, r, s, near) {
+                    record_contact(&mut found, pieces, &ends, i, j, near);
                 }
             }
         });
@@ -275,13 +312,35 @@ fn find_contacts(points: &[[f64; 2]], pieces: &[Piece]) -> Contacts {
 /// orientations of each one's endpoints against the other's line answer both questions: a
 /// zero is an endpoint on the other's line (a touch if also strictly inside the other), and
 /// strictly opposite signs on both sides are a proper crossing.
-fn record_contact(found: &mut Contacts, pieces: &[Piece], ends: &[Ends], i: usize, j: usize) {
+fn record_contact(
+    found: &mut Contacts,
+    pieces: &[Piece],
+    ends: &[Ends],
+    i: usize,
+    j: usize,
+    near: f64,
+) {
     let ([p, q], [r, s]) = (ends[i], ends[j]);
-    let (r_side, s_side) = (orient2d(p, q, r), orient2d(p, q, s));
+    // Endpoints within `near` of the other's line count as on it (near touches).
+    let (r_side, s_side) = (
+        snapped(orient2d(p, q, r), p, q, near),
+        snapped(orient2d(p, q, s), p, q, near),
+    );
     if same_side(r_side, s_side) {
         return; // the common case: rs entirely on one side of pq
     }
-    let (p_side, q_side) = (orient2d(r, s, p), orient2d(r, s, q));
+    let (pi, pj) = (&pieces[i], &pieces[j]);
+    // An end of rs on pq is a touch whatever p and q do: when rs leaves a near touch
+    // almost along pq, p and q may both lie on one side of the line rs.
+    for (side, x, vertex) in [(r_side, r, pj.a), (s_side, s, pj.b)] {
+        if side == 0.0 && strictly_inside(p, q, x) {
+            found.touches.push((i as u32, vertex));
+        }
+    }
+    let (p_side, q_side) = (
+        snapped(orient2d(r, s, p), r, s, near),
+        snapped(orient2d(r, s, q), r, s, near),
+    );
     if same_side(p_side, q_side) {
         return;
     }
@@ -289,16 +348,9 @@ fn record_contact(found: &mut Contacts, pieces: &[Piece], ends: &[Ends], i: usiz
         found.crossings.push((i.min(j) as u32, i.max(j) as u32));
         return;
     }
-    let (pi, pj) = (&pieces[i], &pieces[j]);
-    let candidates = [
-        (r_side, r, pj.a, i, [p, q]),
-        (s_side, s, pj.b, i, [p, q]),
-        (p_side, p, pi.a, j, [r, s]),
-        (q_side, q, pi.b, j, [r, s]),
-    ];
-    for (side, x, vertex, on, [u, w]) in candidates {
-        if side == 0.0 && strictly_inside(u, w, x) {
-            found.touches.push((on as u32, vertex));
+    for (side, x, vertex) in [(p_side, p, pi.a), (q_side, q, pi.b)] {
+        if side == 0.0 && strictly_inside(r, s, x) {
+            found.touches.push((j as u32, vertex));
         }
     }
 }
@@ -840,12 +892,35 @@ mod test {
     }
 
     #[test]
+    fn an_end_one_ulp_off_a_horizontal_segment_is_a_near_touch() {
+        // Point 2 is the next float above the segment 0-1, at UTM magnitude; 2-3 leaves it
+        // upwards. Exactly, 2 is off 0-1; within rounding it is on it, so 0-1 is split.
+        let y = 5_000_000.0f64;
+        let points = [
+            [500_000.0, y],
+            [500_010.0, y],
+            [500_004.0, f64::from_bits(y.to_bits() + 1)],
+            [500_004.0, y + 5.0],
+        ];
+        let r = node_segments(&points, &[[0, 1], [2, 3]]);
+        assert_eq!(r.touches, 1, "{r:?}");
+        assert_eq!(r.segments, vec![[0, 2], [1, 2], [2, 3]]);
+        // Ten ulps off is not a touch: 0-1 stays whole.
+        let mut far = points;
+        far[2][1] = f64::from_bits(y.to_bits() + 10);
+        let r = node_segments(&far, &[[0, 1], [2, 3]]);
+        assert_eq!((r.touches, r.segments.len()), (0, 2), "{r:?}");
+    }
+
+    #[test]
     fn crossing_next_to_a_third_segments_end_snaps_onto_that_input_point() {
         // Regression (hypothesis, random profile): on the lattice of multiples of 100/9,
         // 0-1 and 2-3 both pass through (3, 4) * 100/9, where 4-5 ends. In floats point 4
         // lies a few ulps off both lines, so 0-1 and 2-3 cross properly and their crossing
         // rounded to one ulp from point 4, which ends neither piece: it became a new vertex
-        // there, and the chain along 0-1 stepped one ulp backwards between the two.
+        // there, and the chain along 0-1 stepped one ulp backwards between the two. (Later
+        // snapped onto point 4 as a crossing at an end; now point 4 is a near touch of
+        // both lines and they are split there before any crossing is computed.)
         let k = |i: f64, j: f64| [i * (100.0 / 9.0), j * (100.0 / 9.0)];
         let points = [
             k(5.0, 0.0),
@@ -860,7 +935,7 @@ mod test {
         assert_well_formed(&points, &r);
         assert_pieces_on_parents(&r, &segments);
         assert_eq!(r.points.len(), points.len(), "{:?}", &r.points[6..]);
-        assert_eq!(r.crossings_at_ends, 3, "{r:?}");
+        assert_eq!((r.crossings_at_ends, r.touches), (0, 2), "{r:?}");
         assert_eq!(r.segments, vec![[0, 4], [1, 4], [2, 4], [3, 4], [4, 5]]);
         for seed in 1..6 {
             let again = node_segments(&points, &permuted(&segments, seed));
