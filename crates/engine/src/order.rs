@@ -4,7 +4,7 @@
 //! Random order alone keeps the expected work linear but makes every walk long and every
 //! memory access a cache miss; Hilbert order alone makes walks short but can build long
 //! skinny intermediate triangulations. Rounds of doubling size, each sorted along the
-//! Hilbert curve, give both. The shuffle that picks the rounds uses a fixed seed, so the
+//! Hilbert curve, give both. The hash that picks the rounds uses a fixed seed, so the
 //! order (and therefore the triangulation of cocircular points) is the same on every run.
 //!
 //! All points are sorted along the curve once (a stable radix sort on 32-bit keys), and the
@@ -151,42 +151,40 @@ fn sorted_along_hilbert(points: &[[f64; 2]], ids: impl Iterator<Item = u32> + Cl
 /// Smallest round; below this a round is not worth sorting.
 const FIRST_ROUND: usize = 64;
 
-/// Deterministic xorshift generator: the shuffle must be the same on every run.
-struct XorShift(u64);
+/// Fixed seed of the round assignment: the order must be the same on every run.
+const ROUND_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
 
-impl XorShift {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
+/// A well-mixed 64-bit hash of `x` (the splitmix64 finaliser).
+#[inline]
+fn mix(mut x: u64) -> u64 {
+    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    x ^ (x >> 31)
 }
 
-/// BRIO round of each of `ids`, indexed by id (`id_bound` > every id): shuffle `ids` with
-/// the fixed seed, then rounds end at positions n/2^k, ..., n/4, n/2, n, so each round is as
-/// large as all before it. Returns the rounds and their number.
+/// BRIO round of each of `ids`, indexed by id (`id_bound` > every id), and the number of
+/// rounds: a hash of each id puts it in the last round with probability 1/2, the one
+/// before with 1/4, and so on, so each round is about as large as all before it; rounds
+/// continue down to about `FIRST_ROUND` points, and the first takes the rest.
+///
+/// Why a hash: a seeded shuffle cut at n/2, n/4, ... gave the same rounds with exact
+/// sizes, but its random swaps across the whole id array cost 20 ms at 1e6 points (40 %
+/// of the ordering, and 0.1 ms at 85 000: it grew 200-fold for 12 times the points).
 fn rounds_of(ids: &[u32], id_bound: usize) -> (Vec<u8>, usize) {
-    let mut shuffled = ids.to_vec();
-    let mut rng = XorShift(0x9E37_79B9_7F4A_7C15);
-    for i in (1..shuffled.len()).rev() {
-        let j = (rng.next() % (i as u64 + 1)) as usize;
-        shuffled.swap(i, j);
+    let mut n_rounds: usize = 1;
+    let mut size = ids.len();
+    while size > FIRST_ROUND {
+        size /= 2;
+        n_rounds += 1;
     }
-    let mut ends = vec![shuffled.len()];
-    while *ends.last().unwrap() > FIRST_ROUND {
-        let last = *ends.last().unwrap();
-        ends.push(last / 2);
-    }
-    ends.push(0);
-    ends.reverse();
+    let last = n_rounds - 1;
     let mut round = vec![0u8; id_bound];
-    for (r, w) in ends.windows(2).enumerate() {
-        for &id in &shuffled[w[0]..w[1]] {
-            round[id as usize] = r as u8;
-        }
+    for &id in ids {
+        // Leading zeros of a uniform hash: k with probability 2^-(k+1).
+        let from_last = mix(u64::from(id) ^ ROUND_SEED).leading_zeros() as usize;
+        round[id as usize] = last.saturating_sub(from_last) as u8;
     }
-    (round, ends.len() - 1)
+    (round, n_rounds)
 }
 
 /// The ids of a Hilbert-sorted list of `(key << 32) | id`, round by round (see
@@ -364,12 +362,18 @@ mod test {
         let ids: Vec<u32> = (0..pts.len() as u32).collect();
         let order = brio_order(&pts, &ids);
         // Each round is sorted along the curve, so the keys only drop between rounds (12
-        // rounds: 48, 49, 97, ..., 25 000, 50 000 points), and the last holds half the points.
+        // rounds: about 49, 49, 98, ..., 25 000, 50 000 points), and the last holds about
+        // half the points (a binomial count: 50 000 +- 158 is one standard deviation).
         let keys = hilbert_keys(&pts, &order);
         let drops: Vec<usize> = (1..keys.len()).filter(|&k| keys[k] < keys[k - 1]).collect();
         assert!(drops.len() <= 11, "{} drops", drops.len());
         let last = keys.len() - drops.last().copied().unwrap_or(0);
-        assert_eq!(last, 50_000);
+        assert!(last.abs_diff(50_000) < 1_000, "last round {last}");
+        let before = drops[drops.len() - 1] - drops[drops.len() - 2];
+        assert!(
+            before.abs_diff(25_000) < 1_000,
+            "round before the last {before}"
+        );
     }
 
     #[test]
