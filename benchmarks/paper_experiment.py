@@ -848,7 +848,41 @@ def _series(entries: list[Json], method: str, key: str) -> tuple[list[int], list
     return xs, ys
 
 
-def compute_ratios(entries: list[Json]) -> Json:
+def growth_fit_sizes(entries: list[Json]) -> list[int]:
+    """The sizes of the last decade of N, over which time growth is fitted."""
+    if not entries:
+        return []
+    n_max = entries[-1]["n_points"]
+    return [e["n_points"] for e in entries if e["n_points"] >= n_max / 10 / 1.2]
+
+
+def run_growth_passes(runner: Runner, entries: list[Json], passes: int) -> Json:
+    """Times etcm and Triangle pcDQ at the growth-fit sizes in `passes` interleaved
+    passes (each pass visits every size once, in a fresh worker, best of 3)."""
+    sizes = growth_fit_sizes(entries)
+    out: Json = {"sizes": sizes, "passes": passes, "times": {"etcm": {}, TRI_CDT: {}}}
+    for k in range(passes):
+        for n in sizes:
+            path, _ = get_dataset(runner, "uniform", n)
+            for method in ("etcm", TRI_CDT):
+                spec = {"kind": "method", "dataset": str(path), "method": method,
+                        "reps": 3, "swap": False, "validate": False}  # fmt: skip
+                best = _best(runner.run(spec))
+                out["times"][method].setdefault(str(n), []).append(best)
+                runner.log(f"    growth pass {k + 1}/{passes} N = {n:,} {method} {_fs(best)} s")
+    return out
+
+
+def _growth_per_decade(points: list[tuple[int, float]]) -> tuple[float, float] | None:
+    """(10^slope, slope) of a log-log least-squares fit of time against N."""
+    pts = [(x, y) for x, y in points if y is not None and y > 0]
+    if len(pts) < 2 or max(p[0] for p in pts) <= min(p[0] for p in pts):
+        return None
+    slope = float(np.polyfit(np.log10([p[0] for p in pts]), np.log10([p[1] for p in pts]), 1)[0])
+    return 10.0**slope, slope
+
+
+def compute_ratios(entries: list[Json], growth: Json | None = None) -> Json:
     if not entries:
         return {}
     last = entries[-1]
@@ -869,24 +903,29 @@ def compute_ratios(entries: list[Json]) -> Json:
     out["etcm_added_over_triangle_added"] = ratio(val("etcm", "added"), val(TRI_CDT, "added"))
     out["etcm_added_over_bisect_added"] = ratio(val("etcm", "added"), val("bisect", "added"))
     out["etcm_added_over_sapidis_added"] = ratio(val("etcm", "added"), val("sapidis", "added"))
-    # time growth over the last decade of N, from a log-log least-squares fit
-    n_max = last["n_points"]
-    xs, ys = _series(entries, "etcm", "seconds")
-    pts = [(x, y) for x, y in zip(xs, ys) if x >= n_max / 10 / 1.2 and y > 0]
-    if len(pts) >= 2 and max(p[0] for p in pts) > min(p[0] for p in pts):
-        lx = np.log10([p[0] for p in pts])
-        ly = np.log10([p[1] for p in pts])
-        slope = float(np.polyfit(lx, ly, 1)[0])
-        out["etcm_time_exponent"] = slope
-        out["etcm_time_growth_per_decade"] = 10.0**slope
-        out["etcm_time_growth_fit_sizes"] = [p[0] for p in pts]
-    xs_t, ys_t = _series(entries, TRI_CDT, "seconds")
-    pts = [(x, y) for x, y in zip(xs_t, ys_t) if x >= n_max / 10 / 1.2 and y > 0]
-    if len(pts) >= 2:
-        slope = float(
-            np.polyfit(np.log10([p[0] for p in pts]), np.log10([p[1] for p in pts]), 1)[0]
-        )
-        out["triangle_time_growth_per_decade"] = 10.0**slope
+    # time growth over the last decade of N, from a log-log least-squares fit: of each
+    # size's minimum over the interleaved passes when they ran, else of the main times
+    sizes = growth_fit_sizes(entries)
+
+    def series(method: str) -> list[tuple[int, float]]:
+        if growth:
+            times = growth["times"][method]
+            best = {n: [t for t in times.get(str(n), []) if t is not None] for n in sizes}
+            return [(n, min(best[n])) for n in sizes if best[n]]
+        xs, ys = _series(entries, method, "seconds")
+        return [(x, y) for x, y in zip(xs, ys) if x in sizes]
+
+    out["growth_source"] = (
+        f"minimum over {growth['passes']} interleaved passes" if growth else "main table"
+    )
+    fit = _growth_per_decade(series("etcm"))
+    if fit is not None:
+        out["etcm_time_growth_per_decade"], out["etcm_time_exponent"] = fit
+        out["etcm_time_growth_fit_sizes"] = sizes
+        out["etcm_growth_series"] = series("etcm")
+    fit = _growth_per_decade(series(TRI_CDT))
+    if fit is not None:
+        out["triangle_time_growth_per_decade"] = fit[0]
     return out
 
 
@@ -1047,7 +1086,13 @@ def ratios_table(r: Json) -> list[str]:
     sizes = r.get("etcm_time_growth_fit_sizes")
     if sizes:
         lines.append("")
-        lines.append(f"Growth fit over N = {', '.join(f'{s:,}' for s in sizes)}.")
+        lines.append(
+            f"Growth fit over N = {', '.join(f'{s:,}' for s in sizes)}, "
+            f"times: {r.get('growth_source', 'main table')}"
+        )
+        series = r.get("etcm_growth_series") or []
+        if series:
+            lines.append("(etcm: " + ", ".join(f"{_fs(t, 4)} s at {n:,}" for n, t in series) + ").")
     return lines
 
 
@@ -1302,6 +1347,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="max_steiner passed to sapidis (default: the library's own budget)",
     )
     ap.add_argument(
+        "--growth-passes",
+        type=int,
+        default=3,
+        metavar="K",
+        help="after the main runs, time etcm and Triangle pcDQ again at the sizes of the "
+        "growth fit in K interleaved passes over those sizes (fresh worker, best of 3 each) "
+        "and fit the growth to each size's minimum over the passes, so that a slow stretch "
+        "of this shared host cannot fall on one size alone (0: fit the main table's times)",
+    )
+    ap.add_argument(
         "--large-repeats",
         type=int,
         default=3,
@@ -1364,7 +1419,11 @@ def main(argv: list[str] | None = None) -> int:
         path, info = get_dataset(runner, "uniform", n)
         results["uniform"].append(run_dataset(runner, path, info, args))
         save()
-    results["ratios"] = compute_ratios(results["uniform"])
+    if args.growth_passes > 0 and results["uniform"]:
+        log(f"growth: {args.growth_passes} interleaved passes over the last decade of N")
+        results["growth"] = run_growth_passes(runner, results["uniform"], args.growth_passes)
+        save()
+    results["ratios"] = compute_ratios(results["uniform"], results.get("growth"))
 
     if not args.no_memory and sizes:
         log(f"peak memory at N = {sizes[-1]:,}")
