@@ -1,5 +1,5 @@
 //! The whole pipeline from points and segments to a conforming Delaunay mesh:
-//! check input → merge duplicates → node crossings → Delaunay → refine → flat output.
+//! check input → merge duplicates → (node crossings ‖ Delaunay) → refine → flat output.
 
 use crate::error::Error;
 use crate::etcm::{split_units, BudgetExceeded, Method, Plan, RefineStats, Refiner, Units};
@@ -172,6 +172,8 @@ fn conform(
         // No crossing: the noded pieces are the units. A vertex lying on one is found by
         // the pieces' own walks in refinement (and split at there), so the walk along
         // every segment that `split_units` makes is not needed.
+        // Noding ran on `nonzero` itself: its parents are already non-zero segment ids,
+        // so the unit → segment step of `input_of` is the identity here.
         let split = Units {
             ends: Vec::new(),
             owner: (0..nonzero.len() as u32).collect(),
@@ -421,8 +423,9 @@ mod tests {
         a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
     }
 
-    /// Points on a jittered grid, segments between near neighbours (a few through grid
-    /// points, two crossing), and the same segments again reversed: every path of noding.
+    /// Points on a jittered grid and segments between near neighbours, those along the
+    /// exact rows running through grid points; with `crossing`, two more that cross, so
+    /// both paths of noding are taken.
     fn crowded_case(crossing: bool) -> (Vec<[f64; 2]>, Vec<[i64; 2]>) {
         let side = 150i64;
         let mut s = 0x9e37_79b9u64;

@@ -204,17 +204,15 @@ fn boxes_overlap(p: [f64; 2], q: [f64; 2], r: [f64; 2], s: [f64; 2], slack: f64)
     })
 }
 
-/// Distance, in ulps of the coordinates' magnitude, within which an endpoint counts as
-/// lying on another piece (a *near touch*). Rounding cannot tell such a point from one on
-/// the line, and refinement cannot either: a segment passing an ulp from a vertex of two
+/// Largest distance of a *near touch* (an endpoint that counts as lying on another
+/// piece) to a piece whose coordinates reach `magnitude`: the same few ulps within which
+/// a crossing is snapped onto a vertex. Rounding cannot tell such a point from one on the
+/// line, and refinement cannot either: a segment passing an ulp from a vertex of two
 /// segments that run along it (a sliver of three segments) made every method, ETCM
 /// included, cut towards that vertex until the Steiner budget ran out.
-const NEAR_ULPS: f64 = 4.0;
-
-/// Largest distance of a near touch to a piece whose coordinates reach `magnitude`.
 #[inline]
 fn near_distance(magnitude: f64) -> f64 {
-    NEAR_ULPS * f64::EPSILON * magnitude
+    SNAP_ULPS * f64::EPSILON * magnitude
 }
 
 #[inline]
@@ -384,7 +382,7 @@ struct PointIndex {
 }
 
 /// Crossing vertices closer than this many ulps of the largest coordinate to a vertex are
-/// that vertex.
+/// that vertex; endpoints this close to a piece lie on it (`near_distance`).
 const SNAP_ULPS: f64 = 4.0;
 
 /// Position key; adding 0.0 folds -0.0 into 0.0, which compares equal.
