@@ -40,7 +40,14 @@ fn main() {
         ny: side,
     };
     let t0 = Instant::now();
-    let r: Raster<f32> = grid_tin(&tin.vertices, &tin.triangles, &z, &measured, spec, threads);
+    let r: Raster<f32> = grid_tin(
+        &tin.vertices,
+        &tin.triangles_u32(),
+        &z,
+        &measured,
+        spec,
+        threads,
+    );
     let secs = t0.elapsed().as_secs_f64();
     let inside = r.triangle.iter().filter(|&&t| t >= 0).count();
     println!(

@@ -29,7 +29,7 @@ fn run(name: &str, pts: &[[f64; 2]], segs: &[[i64; 2]]) {
         let segs_u: Vec<[u32; 2]> = segs.iter().map(|s| [s[0] as u32, s[1] as u32]).collect();
         let rep = tin_engine::validate::validate(
             &out.vertices,
-            &out.triangles,
+            &out.triangles_u32(),
             &out.constraint_edges,
             out.n_input,
             &segs_u,

@@ -59,7 +59,7 @@ pub struct Timings {
 pub struct Conformed {
     pub vertices: Vec<[f64; 2]>,
     /// Counter-clockwise triangles.
-    pub triangles: Vec<[u32; 3]>,
+    pub triangles: Vec<[i64; 3]>,
     /// Mesh edges lying on input segments, each [lower id, higher id], sorted.
     pub constraint_edges: Vec<[u32; 2]>,
     /// Input segment of each constraint edge.
@@ -78,6 +78,12 @@ pub struct Conformed {
 impl Conformed {
     pub fn n_steiner(&self) -> usize {
         self.stats.refine.steiner_points
+    }
+
+    /// The triangles with the engine's own index type, for the interpolation, gridding
+    /// and validation functions that take them so.
+    pub fn triangles_u32(&self) -> Vec<[u32; 3]> {
+        self.triangles.iter().map(|t| t.map(|v| v as u32)).collect()
     }
 }
 
@@ -235,13 +241,11 @@ fn conform(
         b.piece.b = external(b.piece.b);
         b
     });
-    let mut edges: Vec<([u32; 2], u32)> = refiner
-        .constraint_edges()
-        .map(|([a, b], s)| {
-            let (a, b) = (external(a), external(b));
-            ([a.min(b), a.max(b)], input_of(s))
-        })
-        .collect();
+    let mut edges: Vec<([u32; 2], u32)> = Vec::with_capacity(refiner.n_constraint_edges());
+    edges.extend(refiner.constraint_edges().map(|([a, b], s)| {
+        let (a, b) = (external(a), external(b));
+        ([a.min(b), a.max(b)], input_of(s))
+    }));
     edges.sort_unstable();
     let mut refine_stats = refiner.stats.clone();
     refine_stats.split_at_vertices += split.on_vertices;
@@ -276,11 +280,12 @@ fn conform(
     // Topology is no longer needed: free it before the output copy to lower the peak.
     tri.mesh.halfedges = Vec::new();
     tri.mesh.vertex_edge = Vec::new();
-    let triangles = tri
-        .mesh
-        .real_triangles()
-        .map(|[a, b, c]| [external(a), external(b), external(c)])
-        .collect();
+    let mut triangles = Vec::with_capacity(tri.mesh.n_triangle_slots());
+    triangles.extend(
+        tri.mesh
+            .real_triangles()
+            .map(|[a, b, c]| [external(a), external(b), external(c)].map(i64::from)),
+    );
     tri.mesh.triangles = Vec::new();
     let mut vertices = Vec::with_capacity(points.len() + tri.mesh.coords.len() - n_kept);
     vertices.extend_from_slice(points);
@@ -411,7 +416,7 @@ mod tests {
         let d = delaunay(points).unwrap();
         interpolate(
             &d.vertices,
-            &d.triangles,
+            &d.triangles_u32(),
             z,
             queries,
             InterpOutside::Nearest,
@@ -483,7 +488,7 @@ mod tests {
             );
             let report = crate::validate::validate(
                 &alone.vertices,
-                &alone.triangles,
+                &alone.triangles_u32(),
                 &alone.constraint_edges,
                 alone.n_input,
                 &segments

@@ -1833,7 +1833,10 @@ mod test {
                     .collect();
                 let tin = crate::conform::delaunay(&points).ok();
                 let (vertices, triangles) = match tin {
-                    Some(t) => (t.vertices, t.triangles),
+                    Some(t) => {
+                        let triangles = t.triangles_u32();
+                        (t.vertices, triangles)
+                    }
                     None => (points.clone(), Vec::new()),
                 };
                 let kept = triangles

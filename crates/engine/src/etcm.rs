@@ -237,6 +237,10 @@ impl<'t> Refiner<'t> {
 
     /// Finished edges as ([lower id, higher id], segment), in no particular order (the
     /// caller renumbers them and sorts them then).
+    pub fn n_constraint_edges(&self) -> usize {
+        self.finished.len()
+    }
+
     pub fn constraint_edges(&self) -> impl Iterator<Item = ([u32; 2], u32)> + '_ {
         self.finished
             .iter()

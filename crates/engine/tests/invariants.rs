@@ -34,7 +34,7 @@ fn assert_valid(points: &[[f64; 2]], segments: &[[i64; 2]], out: &Conformed) {
         .collect();
     let report = validate(
         &out.vertices,
-        &out.triangles,
+        &out.triangles_u32(),
         &out.constraint_edges,
         out.n_input,
         &segs,

@@ -74,10 +74,13 @@ fn conformed_to_dict<'py>(py: Python<'py>, mut out: Conformed) -> PyResult<Bound
     let flat_vertices = std::mem::take(&mut out.vertices).into_flattened();
     let vertices = Array2::from_shape_vec((n_vertices, 2), flat_vertices).expect("shape matches");
     d.set_item("vertices", vertices.into_pyarray(py))?;
-    d.set_item(
-        "triangles",
-        to_array2::<3, u32, i64>(&out.triangles).into_pyarray(py),
-    )?;
+    d.set_item("triangles", {
+        let n = out.triangles.len();
+        let flat = std::mem::take(&mut out.triangles).into_flattened();
+        Array2::from_shape_vec((n, 3), flat)
+            .expect("shape matches")
+            .into_pyarray(py)
+    })?;
     d.set_item(
         "constraint_edges",
         to_array2::<2, u32, i64>(&out.constraint_edges).into_pyarray(py),
