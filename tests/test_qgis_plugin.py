@@ -241,6 +241,25 @@ def test_harbour_results_and_report(harbour):
 
 
 @needs_qgis
+def test_a_run_hands_the_engines_kept_memory_back(run, tmp_path, monkeypatch):
+    import tin_refine
+
+    calls = []
+    release = tin_refine.release_memory
+    monkeypatch.setattr(tin_refine, "release_memory", lambda: calls.append(release()) or 0)
+    run(harbour_parameters(OUTPUT_TRIANGLES=str(tmp_path / "t.gpkg")))
+    assert len(calls) == 1
+    # A run that fails inside the algorithm hands it back too.
+    from qgis.core import QgsProcessingException
+
+    copy = tmp_path / "h.gpkg"
+    copy.write_bytes(HARBOUR.read_bytes())
+    with pytest.raises(QgsProcessingException, match="refusing to overwrite"):
+        run({"SOUNDINGS": uri("soundings", copy), "OUTPUT_TRIANGLES": str(copy)})
+    assert len(calls) == 2
+
+
+@needs_qgis
 def test_harbour_layers_crs_fields_and_sign(harbour):
     _, paths, report = harbour
     tri_layer = vector(paths["OUTPUT_TRIANGLES"])

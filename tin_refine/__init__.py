@@ -10,7 +10,7 @@ True
 from __future__ import annotations
 
 from ._core import __version__
-from .api import conforming_delaunay, delaunay
+from .api import conforming_delaunay, delaunay, release_memory
 from .errors import (
     InputError,
     SteinerBudgetError,
@@ -32,5 +32,6 @@ __all__ = [
     "conforming_delaunay",
     "delaunay",
     "quality",
+    "release_memory",
     "validate",
 ]

@@ -10,6 +10,7 @@ def conforming_delaunay(
     method: str = "etcm",
     max_steiner: int | None = None,
 ) -> dict[str, Any]: ...
+def release_memory() -> int: ...
 def validate(
     vertices: np.ndarray,
     triangles: np.ndarray,

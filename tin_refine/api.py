@@ -116,6 +116,17 @@ def conforming_delaunay(
     return tin
 
 
+def release_memory() -> int:
+    """Hands the freed large arrays that the engine keeps for reuse back to the system.
+
+    Freed blocks of 256 KiB and up (at most 1 GiB) stay mapped so that the next call does
+    not pay the kernel again for fresh pages: at a million points that was about a sixth
+    of the run. A long-lived process can call this after its last call of a batch; the
+    QGIS plugin does after each algorithm. Returns the bytes handed back.
+    """
+    return int(_core.release_memory())
+
+
 def delaunay(points: Any, /) -> Tin:
     """Plain Delaunay triangulation of ``points`` (exact predicates, duplicates merged)."""
     pts = _as_points(points)

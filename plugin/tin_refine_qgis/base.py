@@ -1,5 +1,6 @@
-"""The base every tin-refine algorithm shares: its group, and a help text and
-``canExecute`` that say how to install the core when it is missing."""
+"""The base every tin-refine algorithm shares: its group, a help text and
+``canExecute`` that say how to install the core when it is missing, and the hand-back
+of the engine's kept memory when a run ends."""
 
 from __future__ import annotations
 
@@ -42,3 +43,19 @@ class CoreAlgorithm(QgsProcessingAlgorithm):
         if not core.available():
             return False, core.missing_message()
         return True, ""
+
+    def processAlgorithm(self, parameters, context, feedback):
+        try:
+            return self.run_algorithm(parameters, context, feedback)
+        finally:
+            # The engine keeps freed large arrays for its next call; in a desktop session
+            # the next call may be far off, so QGIS gets the memory back now.
+            if core.available():
+                import tin_refine
+
+                release = getattr(tin_refine, "release_memory", None)  # older cores lack it
+                if release is not None:
+                    release()
+
+    def run_algorithm(self, parameters, context, feedback):
+        raise NotImplementedError

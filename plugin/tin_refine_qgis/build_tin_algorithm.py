@@ -265,7 +265,7 @@ class BuildTinAlgorithm(CoreAlgorithm):
 
     # --- running ----------------------------------------------------------------------------
 
-    def processAlgorithm(self, parameters, context, feedback):
+    def run_algorithm(self, parameters, context, feedback):
         if not core.available():
             raise QgsProcessingException(core.missing_message())
         warning = core.version_warning()

@@ -124,7 +124,7 @@ class ContoursAlgorithm(common.TinInputAlgorithm):
         self.addOutput(QgsProcessingOutputString("LEVELS_USED", tr("Levels (m, comma list)")))
         self.addOutput(QgsProcessingOutputString("SUMMARY", tr("Summary (JSON)")))
 
-    def processAlgorithm(self, parameters, context, feedback):
+    def run_algorithm(self, parameters, context, feedback):
         self.start(feedback)
         return common.run_guarded(lambda: self._run(parameters, context, feedback))
 

@@ -116,7 +116,7 @@ class TinToDemAlgorithm(common.TinInputAlgorithm):
             self.addOutput(QgsProcessingOutputNumber(name, tr(label)))
         self.addOutput(QgsProcessingOutputString("GRID", tr("Grid summary (JSON)")))
 
-    def processAlgorithm(self, parameters, context, feedback):
+    def run_algorithm(self, parameters, context, feedback):
         self.start(feedback)
         return common.run_guarded(lambda: self._run(parameters, context, feedback))
 

@@ -2,10 +2,10 @@
 //! All checking of shapes and dtypes happens in `tin_refine/api.py` before the call;
 //! here arrays arrive C-contiguous float64 (N, 2) and int64 (M, 2).
 
-mod huge_pages;
+mod large_blocks;
 
 #[global_allocator]
-static ALLOCATOR: huge_pages::HugePageAlloc = huge_pages::HugePageAlloc;
+static ALLOCATOR: large_blocks::LargeBlockAlloc = large_blocks::LargeBlockAlloc;
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
@@ -181,6 +181,15 @@ fn to_u32_rows<const K: usize>(
             Ok(o)
         })
         .collect()
+}
+
+/// release_memory() -> int
+///
+/// Hands the freed large blocks that the module keeps for reuse back to the system;
+/// returns their bytes.
+#[pyfunction]
+fn release_memory() -> usize {
+    large_blocks::release()
 }
 
 /// validate(vertices, triangles, constraint_edges, n_input, segments, duplicate_of) -> dict
@@ -765,6 +774,7 @@ fn depth_areas<'py>(
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(conforming_delaunay, m)?)?;
+    m.add_function(wrap_pyfunction!(release_memory, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add_function(wrap_pyfunction!(quality_summary, m)?)?;
     m.add_function(wrap_pyfunction!(delaunay_values, m)?)?;
