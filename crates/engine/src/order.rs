@@ -111,16 +111,53 @@ pub fn hilbert_keys(points: &[[f64; 2]], ids: &[u32]) -> Vec<u64> {
         .collect()
 }
 
-/// Sorts `items` by their upper 32 bits, stably (least significant digit radix sort).
+/// Sorts `items` by their upper 32 bits, stably.
+///
+/// One most significant digit pass splits the list into 256 buckets, then each bucket is
+/// sorted by the remaining three digits, least significant first. At 1e6 points a bucket
+/// holds about 4 000 items (31 KiB) and its three passes run in the core's own cache,
+/// where four passes over the whole 8 MB list each went out to the shared cache.
 fn radix_sort_by_high_half(items: &mut Vec<u64>) {
     let mut scratch = vec![0u64; items.len()];
-    for pass in 0..4 {
-        let shift = 32 + 8 * pass;
-        let mut starts = [0usize; 256];
-        for &x in items.iter() {
-            starts[((x >> shift) & 255) as usize] += 1;
+    let top = |x: u64| (x >> 56) as usize;
+    let mut starts = [0usize; 257];
+    for &x in items.iter() {
+        starts[top(x) + 1] += 1;
+    }
+    for d in 1..257 {
+        starts[d] += starts[d - 1];
+    }
+    let bounds = starts;
+    for &x in items.iter() {
+        let d = top(x);
+        scratch[starts[d]] = x;
+        starts[d] += 1;
+    }
+    for d in 0..256 {
+        let range = bounds[d]..bounds[d + 1];
+        if range.len() > 1 {
+            lsd_three_digits(&mut scratch[range.clone()], &mut items[range]);
         }
-        if starts.contains(&items.len()) {
+    }
+    std::mem::swap(items, &mut scratch);
+}
+
+/// Sorts `data` stably by bits 32..56, least significant byte first, with `spare` (as
+/// long) as the other buffer; the result ends in `data`.
+fn lsd_three_digits(data: &mut [u64], spare: &mut [u64]) {
+    let mut from_data = true;
+    for shift in [32, 40, 48] {
+        let (src, dst): (&[u64], &mut [u64]) = if from_data {
+            (data, spare)
+        } else {
+            (spare, data)
+        };
+        let digit = |x: u64| ((x >> shift) & 255) as usize;
+        let mut starts = [0usize; 256];
+        for &x in src {
+            starts[digit(x)] += 1;
+        }
+        if starts.contains(&src.len()) {
             continue; // every item has the same digit here
         }
         let mut sum = 0;
@@ -129,12 +166,15 @@ fn radix_sort_by_high_half(items: &mut Vec<u64>) {
             *slot = sum;
             sum += count;
         }
-        for &x in items.iter() {
-            let digit = ((x >> shift) & 255) as usize;
-            scratch[starts[digit]] = x;
-            starts[digit] += 1;
+        for &x in src {
+            let d = digit(x);
+            dst[starts[d]] = x;
+            starts[d] += 1;
         }
-        std::mem::swap(items, &mut scratch);
+        from_data = !from_data;
+    }
+    if !from_data {
+        data.copy_from_slice(spare);
     }
 }
 
@@ -162,58 +202,60 @@ fn mix(mut x: u64) -> u64 {
     x ^ (x >> 31)
 }
 
-/// BRIO round of each of `ids`, indexed by id (`id_bound` > every id), and the number of
-/// rounds: a hash of each id puts it in the last round with probability 1/2, the one
-/// before with 1/4, and so on, so each round is about as large as all before it; rounds
-/// continue down to about `FIRST_ROUND` points, and the first takes the rest.
+/// The number of BRIO rounds for `n` points: rounds halve down to about `FIRST_ROUND`.
+fn n_rounds(n: usize) -> usize {
+    let mut rounds: usize = 1;
+    let mut size = n;
+    while size > FIRST_ROUND {
+        size /= 2;
+        rounds += 1;
+    }
+    rounds
+}
+
+/// The BRIO round of point `id` when `last` is the last round: a hash of the id puts it in
+/// the last round with probability 1/2, the one before with 1/4, and so on, so each round
+/// is about as large as all before it, and the first takes the rest.
 ///
 /// Why a hash: a seeded shuffle cut at n/2, n/4, ... gave the same rounds with exact
 /// sizes, but its random swaps across the whole id array cost 20 ms at 1e6 points (40 %
-/// of the ordering, and 0.1 ms at 85 000: it grew 200-fold for 12 times the points).
-fn rounds_of(ids: &[u32], id_bound: usize) -> (Vec<u8>, usize) {
-    let mut n_rounds: usize = 1;
-    let mut size = ids.len();
-    while size > FIRST_ROUND {
-        size /= 2;
-        n_rounds += 1;
-    }
-    let last = n_rounds - 1;
-    let mut round = vec![0u8; id_bound];
-    for &id in ids {
-        // Leading zeros of a uniform hash: k with probability 2^-(k+1).
-        let from_last = mix(u64::from(id) ^ ROUND_SEED).leading_zeros() as usize;
-        round[id as usize] = last.saturating_sub(from_last) as u8;
-    }
-    (round, n_rounds)
+/// of the ordering, and 0.1 ms at 85 000: it grew 200-fold for 12 times the points). It is
+/// computed from the id where it is needed, not looked up: a table indexed by id is read
+/// in Hilbert order, which is random in memory (6 ms at 1e6 points).
+#[inline]
+fn round_of(id: u32, last: usize) -> usize {
+    // Leading zeros of a uniform hash: k with probability 2^-(k+1).
+    let from_last = mix(u64::from(id) ^ ROUND_SEED).leading_zeros() as usize;
+    last.saturating_sub(from_last)
 }
 
 /// The ids of a Hilbert-sorted list of `(key << 32) | id`, round by round (see
-/// `rounds_of`), each round in the list's order: one stable counting pass instead of a
+/// `round_of`), each round in the list's order: one stable counting pass instead of a
 /// sort per round.
-fn brio_rounds(sorted: &[u64], round: &[u8], n_rounds: usize) -> Vec<u32> {
-    let round_of = |item: u64| round[item as u32 as usize] as usize;
-    let mut starts = vec![0usize; n_rounds + 1];
-    for &item in sorted {
-        starts[round_of(item) + 1] += 1;
+fn brio_rounds(sorted: &[u64]) -> Vec<u32> {
+    let last = n_rounds(sorted.len()) - 1;
+    let rounds: Vec<u8> = sorted
+        .iter()
+        .map(|&item| round_of(item as u32, last) as u8)
+        .collect();
+    let mut starts = vec![0usize; last + 2];
+    for &r in &rounds {
+        starts[r as usize + 1] += 1;
     }
     for r in 1..starts.len() {
         starts[r] += starts[r - 1];
     }
     let mut order = vec![0u32; sorted.len()];
-    for &item in sorted {
-        let r = round_of(item);
-        order[starts[r]] = item as u32;
-        starts[r] += 1;
+    for (&item, &r) in sorted.iter().zip(&rounds) {
+        order[starts[r as usize]] = item as u32;
+        starts[r as usize] += 1;
     }
     order
 }
 
 /// The BRIO order of `ids` (a permutation of them).
 pub fn brio_order(points: &[[f64; 2]], ids: &[u32]) -> Vec<u32> {
-    let sorted = sorted_along_hilbert(points, ids.iter().copied());
-    let bound = ids.iter().max().map_or(0, |&m| m as usize + 1);
-    let (round, n_rounds) = rounds_of(ids, bound);
-    brio_rounds(&sorted, &round, n_rounds)
+    brio_rounds(&sorted_along_hilbert(points, ids.iter().copied()))
 }
 
 /// Exact duplicates and insertion order of all `points`, from one sort.
@@ -236,6 +278,10 @@ pub fn dedupe_and_order(points: &[[f64; 2]]) -> PointOrder {
     let mut duplicate_of: Vec<u32> = (0..n).collect();
     // Equal positions have equal keys; within a run of equal keys the ids ascend (the sort
     // is stable), so the first equal point met is the first occurrence.
+    // Later occurrences are marked in `sorted` as they are found, so that they can be
+    // dropped in one sequential pass (looking each item's id up in `duplicate_of` instead
+    // read that table in Hilbert order: a cache miss per point at 1e6 points).
+    const LATER: u64 = u64::MAX;
     let mut start = 0;
     while start < sorted.len() {
         let key = sorted[start] >> 32;
@@ -243,28 +289,40 @@ pub fn dedupe_and_order(points: &[[f64; 2]]) -> PointOrder {
         while end < sorted.len() && sorted[end] >> 32 == key {
             end += 1;
         }
-        let run = &sorted[start..end];
+        let run = &mut sorted[start..end];
         if run.len() > PAIRWISE_RUN {
             let local: Vec<[f64; 2]> = run.iter().map(|&x| points[x as u32 as usize]).collect();
-            for (k, &rep) in crate::input::duplicate_of(&local).iter().enumerate() {
-                duplicate_of[run[k] as u32 as usize] = run[rep as usize] as u32;
+            let reps = crate::input::duplicate_of(&local);
+            let ids: Vec<u32> = run.iter().map(|&x| x as u32).collect();
+            for (k, &rep) in reps.iter().enumerate() {
+                if rep as usize != k {
+                    duplicate_of[ids[k] as usize] = ids[rep as usize];
+                    run[k] = LATER;
+                }
             }
         } else {
-            for (k, &x) in run.iter().enumerate().skip(1) {
-                let p = points[x as u32 as usize];
+            let mut later = 0u32; // bit k: run[k] repeats an earlier point of the run
+            for k in 1..run.len() {
+                let x = run[k] as u32;
+                let p = points[x as usize];
                 // -0.0 == 0.0, as for `input::duplicate_of`.
-                if let Some(&first) = run[..k].iter().find(|&&y| points[y as u32 as usize] == p) {
-                    duplicate_of[x as u32 as usize] = duplicate_of[first as u32 as usize];
+                if let Some(first) =
+                    (0..k).find(|&j| later & (1 << j) == 0 && points[run[j] as u32 as usize] == p)
+                {
+                    duplicate_of[x as usize] = run[first] as u32;
+                    later |= 1 << k;
+                }
+            }
+            for (k, item) in run.iter_mut().enumerate() {
+                if later & (1 << k) != 0 {
+                    *item = LATER;
                 }
             }
         }
         start = end;
     }
-    sorted.retain(|&x| duplicate_of[x as u32 as usize] == x as u32);
-    let kept: Vec<u32> = (0..n).filter(|&i| duplicate_of[i as usize] == i).collect();
-    let (round, n_rounds) = rounds_of(&kept, points.len());
-    drop(kept);
-    let order = brio_rounds(&sorted, &round, n_rounds);
+    sorted.retain(|&x| x != LATER);
+    let order = brio_rounds(&sorted);
     PointOrder {
         duplicate_of,
         order,
@@ -333,6 +391,32 @@ mod test {
         expected.sort_by_key(|&x| (x >> 32, x & 0xffff_ffff));
         radix_sort_by_high_half(&mut items);
         assert_eq!(items, expected);
+    }
+
+    proptest::proptest! {
+        /// Keys spread over all four digits, with repeats: the order of a stable sort.
+        #[test]
+        fn radix_sort_matches_a_stable_sort(
+            keys in proptest::collection::vec(proptest::prelude::any::<u32>(), 0..3000),
+            repeats in proptest::collection::vec(0usize..3000, 0..500),
+        ) {
+            let mut keys = keys;
+            for &r in &repeats {
+                if let Some(&k) = keys.get(r % keys.len().max(1)) {
+                    keys.push(k);
+                    keys.push(k & 0xff00_00ff);
+                }
+            }
+            let mut items: Vec<u64> = keys
+                .iter()
+                .enumerate()
+                .map(|(i, &k)| (u64::from(k) << 32) | i as u64)
+                .collect();
+            let mut expected = items.clone();
+            expected.sort_by_key(|&x| x >> 32);
+            radix_sort_by_high_half(&mut items);
+            proptest::prop_assert_eq!(items, expected);
+        }
     }
 
     #[test]
