@@ -280,3 +280,18 @@ def _on_segment(vertices, a, b, tol=1e-9):
     t = rel @ d / (d @ d)
     perp = np.abs(rel[:, 0] * d[1] - rel[:, 1] * d[0]) / np.hypot(*d)
     return np.flatnonzero((perp <= tol) & (t >= -1e-12) & (t <= 1 + 1e-12))
+
+
+def test_the_engines_kept_memory_is_handed_back_before_the_numpy_stages(monkeypatch):
+    from tin_refine import api
+
+    calls = []
+    release = api.release_memory
+    monkeypatch.setattr(api, "release_memory", lambda: calls.append(release()) or 0)
+    xy = np.random.default_rng(3).uniform(0.0, 1000.0, (40_000, 2))
+    s = build_tin(_survey(xy_z=(xy, -xy[:, 0] / 100.0)))
+    assert calls and len(calls) == 1
+    # 40 000 soundings: the mesh's own arrays (about 1 MB each) were freed and kept.
+    if __import__("sys").platform.startswith("linux"):
+        assert calls[0] >= 1 << 20
+    assert s.n_vertices == len(xy) - s.report["soundings_merged"]

@@ -158,6 +158,9 @@ def build_tin(
                 lambda: validate(tin, points, lines.segments, raise_on_error=True).is_valid,
             )
         z, source = stage.run("z", lambda: _vertex_z(tin, snd, lines, opts, line_z.result()))
+    # The engine keeps its freed blocks for a next call, but here numpy and the writer come
+    # next: held, they raised the peak of a 1e6-sounding build from 570 to 706 MB.
+    api.release_memory()
     keep, domain = stage.run("domain", lambda: _domain(survey, tin, lines, len(snd.z), opts))
     surface = _compact(survey, tin, z, source, lines, keep)
     timings["total"] = time.perf_counter() - total_start
