@@ -104,8 +104,8 @@ pub fn conforming_delaunay(
     conform(points, segments, options, beside)
 }
 
-/// [`conforming_delaunay`], noding on a second thread when `beside` (and there are
-/// segments), otherwise on this one; the result is the same.
+/// [`conforming_delaunay`], noding and the output's constraint edges on a second thread
+/// when `beside` (and there are segments), otherwise on this one; the result is the same.
 fn conform(
     points: &[[f64; 2]],
     segments: &[[i64; 2]],
@@ -241,12 +241,6 @@ fn conform(
         b.piece.b = external(b.piece.b);
         b
     });
-    let mut edges: Vec<([u32; 2], u32)> = Vec::with_capacity(refiner.n_constraint_edges());
-    edges.extend(refiner.constraint_edges().map(|([a, b], s)| {
-        let (a, b) = (external(a), external(b));
-        ([a.min(b), a.max(b)], input_of(s))
-    }));
-    edges.sort_unstable();
     let mut refine_stats = refiner.stats.clone();
     refine_stats.split_at_vertices += split.on_vertices;
     let mut added_vertex_segment: Vec<u32> = noded
@@ -260,7 +254,7 @@ fn conform(
             .iter()
             .map(|&u| input_of(refiner.segment_of(u))),
     );
-    drop(refiner);
+    let finished = refiner.into_constraint_edges();
     let stats = Stats {
         duplicates_merged: n_kept.abs_diff(points.len()),
         crossings_noded: noded.crossings + noded.crossings_at_ends,
@@ -280,12 +274,39 @@ fn conform(
     // Topology is no longer needed: free it before the output copy to lower the peak.
     tri.mesh.halfedges = Vec::new();
     tri.mesh.vertex_edge = Vec::new();
-    let mut triangles = Vec::with_capacity(tri.mesh.n_triangle_slots());
-    triangles.extend(
-        tri.mesh
-            .real_triangles()
-            .map(|[a, b, c]| [external(a), external(b), external(c)].map(i64::from)),
-    );
+    // The constraint edges (renumbered and sorted) and the triangles (renumbered) are
+    // independent: for large inputs the edges are made on a second thread.
+    let constraint_edges = || {
+        let mut edges: Vec<([u32; 2], u32)> = Vec::with_capacity(finished.len());
+        edges.extend(finished.iter().map(|([a, b], s)| {
+            let (a, b) = (external(a), external(b));
+            ([a.min(b), a.max(b)], input_of(s))
+        }));
+        edges.sort_unstable();
+        edges
+    };
+    let triangles = || {
+        let mut triangles = Vec::with_capacity(tri.mesh.n_triangle_slots());
+        triangles.extend(
+            tri.mesh
+                .real_triangles()
+                .map(|[a, b, c]| [external(a), external(b), external(c)].map(i64::from)),
+        );
+        triangles
+    };
+    let (edges, triangles) = if beside {
+        std::thread::scope(|scope| {
+            let job = scope.spawn(constraint_edges);
+            let triangles = triangles();
+            let edges = job
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            (edges, triangles)
+        })
+    } else {
+        (constraint_edges(), triangles())
+    };
+    drop(finished);
     tri.mesh.triangles = Vec::new();
     let mut vertices = Vec::with_capacity(points.len() + tri.mesh.coords.len() - n_kept);
     vertices.extend_from_slice(points);
@@ -311,7 +332,9 @@ fn conform(
 /// the triangulation is built; below it a thread costs more than it saves. At 1e6 points
 /// this takes noding (40 ms), the walk along every segment that noding needed first
 /// (45 ms, now left to refinement when nothing crosses) and refinement's plan (20 ms)
-/// off the critical path.
+/// off the critical path. The same inputs make their output's constraint edges on a
+/// second thread while the triangles are renumbered (at 1e6 points the output stage's
+/// best time went from 40 to 31 ms).
 const BESIDE_FROM: usize = 20_000;
 
 /// Nodes `segments` on `coords` (which it keeps as the noding's points) and, when noding

@@ -105,6 +105,30 @@ pub struct Refiner<'t> {
     pub stats: RefineStats,
 }
 
+/// The mesh edges that refinement embedded, with the unit of each.
+pub struct ConstraintEdges {
+    finished: FinishedEdges,
+    unit_segment: Vec<u32>,
+}
+
+impl ConstraintEdges {
+    pub fn len(&self) -> usize {
+        self.finished.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.finished.is_empty()
+    }
+
+    /// ([lower id, higher id], input segment of its unit), in no particular order (the
+    /// caller renumbers them and sorts them then).
+    pub fn iter(&self) -> impl Iterator<Item = ([u32; 2], u32)> + '_ {
+        self.finished
+            .iter()
+            .map(|(edge, u)| (edge, self.unit_segment[u as usize]))
+    }
+}
+
 /// What refinement knows of its units before it starts: their processing order, the
 /// small-angle apexes and the fans. It depends on the coordinates alone, not on the mesh,
 /// so `conform` can make it on a second thread while the triangulation is built.
@@ -235,16 +259,12 @@ impl<'t> Refiner<'t> {
         self.unit_segment[unit as usize]
     }
 
-    /// Finished edges as ([lower id, higher id], segment), in no particular order (the
-    /// caller renumbers them and sorts them then).
-    pub fn n_constraint_edges(&self) -> usize {
-        self.finished.len()
-    }
-
-    pub fn constraint_edges(&self) -> impl Iterator<Item = ([u32; 2], u32)> + '_ {
-        self.finished
-            .iter()
-            .map(|(edge, u)| (edge, self.unit_segment[u as usize]))
+    /// The finished edges, for the output; the mesh is free again once they are taken.
+    pub fn into_constraint_edges(self) -> ConstraintEdges {
+        ConstraintEdges {
+            finished: self.finished,
+            unit_segment: self.unit_segment,
+        }
     }
 
     /// Embeds or cuts one piece. A cut adds at most one point, so the budget is checked
