@@ -125,41 +125,46 @@ fn conform(
         order,
     } = dedupe_and_order(points);
     let n_kept = order.len();
-    let mut internal = vec![EMPTY; points.len()];
-    for (v, &i) in order.iter().enumerate() {
-        internal[i as usize] = v as u32;
-    }
     // Segment ids along the way: input → non-zero-length → split at vertices → noded.
-    let (nonzero, nonzero_input): (Vec<[u32; 2]>, Vec<u32>) = segments
-        .iter()
-        .enumerate()
-        .map(|(i, s)| {
-            let end = |k: usize| internal[dup[s[k] as usize] as usize];
-            ([end(0), end(1)], i as u32)
-        })
-        .filter(|(s, _)| s[0] != s[1])
-        .unzip();
-    drop(internal);
+    // The mesh ids of the segments' ends need the inverse of `order`: a scatter across
+    // the whole id range, so it is made beside the triangulation with noding (below).
+    let segment_ids = || -> (Vec<[u32; 2]>, Vec<u32>) {
+        let mut internal = vec![EMPTY; points.len()];
+        for (v, &i) in order.iter().enumerate() {
+            internal[i as usize] = v as u32;
+        }
+        segments
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let end = |k: usize| internal[dup[s[k] as usize] as usize];
+                ([end(0), end(1)], i as u32)
+            })
+            .filter(|(s, _)| s[0] != s[1])
+            .unzip()
+    };
     // Noding, and the refinement plan when noding makes no vertex, need the coordinates
     // only: for large inputs they are made on a second thread beside the triangulation.
     let gather = || order.iter().map(|&i| points[i as usize]);
     let early_job = || {
+        let (nonzero, nonzero_input) = segment_ids();
         let copy = if nonzero.is_empty() {
             Vec::new()
         } else {
             gather().collect()
         };
-        node_and_plan(copy, &nonzero)
+        let early = node_and_plan(copy, &nonzero);
+        (nonzero, nonzero_input, early)
     };
     let triangulate = || {
         // Room for the vertices noding and refinement will add (ETCM adds about one per
         // segment, bisection 1.6), so the mesh arrays do not move while they grow.
-        let mut coords: Vec<[f64; 2]> = Vec::with_capacity(n_kept + 2 * nonzero.len() + 1024);
+        let mut coords: Vec<[f64; 2]> = Vec::with_capacity(n_kept + 2 * segments.len() + 1024);
         coords.extend(gather());
         Triangulation::in_given_order(coords)
     };
     let check_and_merge = clock.lap();
-    let (built, (early, plan)) = if beside && !nonzero.is_empty() {
+    let (built, (nonzero, nonzero_input, (early, plan))) = if beside && !segments.is_empty() {
         std::thread::scope(|scope| {
             let job = scope.spawn(early_job);
             let built = triangulate();
