@@ -230,7 +230,7 @@ mod mapped {
         let (block, dirty) = match taken {
             Taken::Fits(addr) => (addr as *mut u8, len),
             // The grown part is fresh, hence zero already.
-            Taken::Grow(addr, have) => (grow(addr, have, len), have),
+            Taken::Grow(addr, have) => (grow(addr, have, len, false), have),
             Taken::Empty => (map(len), 0),
         };
         if !block.is_null() && zero > 0 {
@@ -292,10 +292,11 @@ mod mapped {
         if free_ranges().take_at(addr + len, new_len - len) {
             return addr as *mut u8;
         }
-        grow(addr, len, new_len)
+        grow(addr, len, new_len, true)
     }
 
-    unsafe fn grow(addr: usize, len: usize, new_len: usize) -> *mut u8 {
+    /// The block at `addr` grown to `new_len`, its first `len` bytes kept if `keep`.
+    unsafe fn grow(addr: usize, len: usize, new_len: usize, keep: bool) -> *mut u8 {
         let moved = libc::mremap(
             addr as *mut libc::c_void,
             len,
@@ -305,11 +306,13 @@ mod mapped {
         if moved != libc::MAP_FAILED {
             return moved as *mut u8;
         }
-        // A block whose range the kernel keeps in more than one mapping cannot be moved
-        // whole: copy it instead.
+        // A range that the kernel keeps in more than one mapping (two free neighbours
+        // merged here) cannot be moved whole: fresh memory then, and a copy if needed.
         let fresh = map(new_len);
         if !fresh.is_null() {
-            std::ptr::copy_nonoverlapping(addr as *const u8, fresh, len);
+            if keep {
+                std::ptr::copy_nonoverlapping(addr as *const u8, fresh, len);
+            }
             free(addr, len);
         }
         fresh
