@@ -214,14 +214,89 @@ impl FreeRanges {
 #[cfg(target_os = "linux")]
 mod mapped {
     use super::{FreeRanges, Taken, HUGE_FROM, HUGE_PAGE};
-    use std::sync::{Mutex, MutexGuard};
+    use std::cell::UnsafeCell;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Once;
 
-    static FREE: Mutex<FreeRanges> = Mutex::new(FreeRanges::new());
+    /// The free ranges behind a spin lock rather than a `Mutex`: a child forked while
+    /// another thread held the lock would wait for it for ever, and only a lock of our own
+    /// can be reset in the child (see `forget_in_child`). Held for a few hundred
+    /// nanoseconds per large allocation, so spinning costs nothing.
+    struct Locked {
+        held: AtomicBool,
+        ranges: UnsafeCell<FreeRanges>,
+    }
 
-    fn free_ranges() -> MutexGuard<'static, FreeRanges> {
-        // The bookkeeping is consistent after every step, so a panic elsewhere that
-        // poisoned the lock leaves nothing to repair.
-        FREE.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    // SAFETY: `ranges` is only reached through `Guard`, which holds `held`.
+    unsafe impl Sync for Locked {}
+
+    static FREE: Locked = Locked {
+        held: AtomicBool::new(false),
+        ranges: UnsafeCell::new(FreeRanges::new()),
+    };
+    static AT_FORK: Once = Once::new();
+
+    struct Guard;
+
+    impl std::ops::Deref for Guard {
+        type Target = FreeRanges;
+        fn deref(&self) -> &FreeRanges {
+            // SAFETY: the guard holds the lock.
+            unsafe { &*FREE.ranges.get() }
+        }
+    }
+
+    impl std::ops::DerefMut for Guard {
+        fn deref_mut(&mut self) -> &mut FreeRanges {
+            // SAFETY: the guard holds the lock.
+            unsafe { &mut *FREE.ranges.get() }
+        }
+    }
+
+    impl Drop for Guard {
+        fn drop(&mut self) {
+            FREE.held.store(false, Ordering::Release);
+        }
+    }
+
+    fn free_ranges() -> Guard {
+        AT_FORK.call_once(|| {
+            // SAFETY: registers a plain function; glibc's own allocator serves the call.
+            unsafe { libc::pthread_atfork(None, None, Some(forget_in_child)) };
+        });
+        let mut spins = 0u32;
+        while FREE
+            .held
+            .compare_exchange_weak(false, true, Ordering::Acquire, Ordering::Relaxed)
+            .is_err()
+        {
+            spins += 1;
+            if spins < 64 {
+                std::hint::spin_loop();
+            } else {
+                std::thread::yield_now();
+            }
+        }
+        Guard
+    }
+
+    /// Holds the lock, for a test of what a fork then does.
+    #[cfg(test)]
+    pub fn lock_for_test() -> impl Drop {
+        free_ranges()
+    }
+
+    /// In a forked child only the forking thread exists: if another one held the lock,
+    /// its update may be half done. The child forgets the kept ranges (they stay mapped,
+    /// unused) and starts unlocked.
+    extern "C" fn forget_in_child() {
+        // SAFETY: single-threaded here; nothing else can hold a reference.
+        unsafe {
+            let ranges = &mut *FREE.ranges.get();
+            ranges.len = 0;
+            ranges.bytes = 0;
+        }
+        FREE.held.store(false, Ordering::Release);
     }
 
     /// A block of `len` bytes with its first `zero` bytes zeroed.
@@ -443,6 +518,51 @@ mod tests {
             assert_eq!(release(), mapped_len(layout.size()));
         }
         assert_eq!(release(), 0);
+    }
+
+    /// A child forked while another thread holds the allocator's lock can still allocate.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_child_forked_while_the_lock_is_held_can_allocate() {
+        let _serial = serial();
+        let (held_tx, held_rx) = std::sync::mpsc::channel();
+        let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+        let holder = std::thread::spawn(move || {
+            let _guard = mapped::lock_for_test();
+            held_tx.send(()).unwrap();
+            done_rx.recv().unwrap();
+        });
+        held_rx.recv().unwrap();
+        // SAFETY: the child only allocates through this module and exits at once.
+        let pid = unsafe { libc::fork() };
+        if pid == 0 {
+            let layout = Layout::from_size_align(3 * HUGE_FROM, 8).unwrap();
+            let ok = unsafe {
+                let block = LargeBlockAlloc.alloc(layout);
+                let fine = !block.is_null();
+                LargeBlockAlloc.dealloc(block, layout);
+                fine
+            };
+            unsafe { libc::_exit(if ok { 0 } else { 1 }) };
+        }
+        assert!(pid > 0, "fork failed");
+        let mut status = 0;
+        let mut exited = false;
+        for _ in 0..500 {
+            if unsafe { libc::waitpid(pid, &mut status, libc::WNOHANG) } == pid {
+                exited = true;
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        if !exited {
+            unsafe { libc::kill(pid, libc::SIGKILL) };
+            unsafe { libc::waitpid(pid, &mut status, 0) };
+        }
+        done_tx.send(()).unwrap();
+        holder.join().unwrap();
+        assert!(exited, "the child hung on the allocator's lock");
+        assert!(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0);
     }
 
     #[test]
