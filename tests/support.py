@@ -400,10 +400,30 @@ def near_degenerate(points: Any, segments: Any, rel: float = 1e-7) -> bool:
     return False
 
 
-def proper_crossings(points: FloatArray, segments: IntArray) -> list[tuple[exact.FPoint, float]]:
+def near_touch(points: FloatArray, a: int, b: int, c: int, d: int, ulps: float = 16.0) -> bool:
+    """Does an end of segment ab lie within ``ulps`` ulps (of the four ends' largest
+    coordinate) of segment cd, or an end of cd of ab?  The engine puts an end that close
+    (it uses 4 ulps) on the other segment, so the two then meet there, not cross."""
+    pts = np.asarray(points, dtype=np.float64)
+    tol = ulps * np.finfo(np.float64).eps * float(np.max(np.abs(pts[[a, b, c, d]])))
+
+    def dist(p: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> float:
+        v, w = q1 - q0, p - q0
+        t = float(np.clip(np.dot(w, v) / max(float(np.dot(v, v)), 1e-300), 0.0, 1.0))
+        return float(np.hypot(*(w - t * v)))
+
+    ends = ((a, c, d), (b, c, d), (c, a, b), (d, a, b))
+    return any(dist(pts[p], pts[q0], pts[q1]) <= tol for p, q0, q1 in ends)
+
+
+def proper_crossings(
+    points: FloatArray, segments: IntArray, skip_near_touches: bool = False
+) -> list[tuple[exact.FPoint, float]]:
     """Exact points where two input segments cross properly, away from every input point
     (such a crossing needs a new vertex), each with the largest coordinate magnitude of the
-    two segments' endpoints (the scale for an ulp tolerance).  Duplicates removed."""
+    two segments' endpoints (the scale for an ulp tolerance).  Duplicates removed.  With
+    ``skip_near_touches``, pairs that are a near touch (see there) are left out, and so
+    are crossings within a few ulps of an input point: noding snaps those to the point."""
     fp = [exact.fpoint(p) for p in points.tolist()]
     inputs = set(fp)
     s = segments.tolist()
@@ -411,10 +431,16 @@ def proper_crossings(points: FloatArray, segments: IntArray) -> list[tuple[exact
     for x in range(len(s)):
         for y in range(x + 1, len(s)):
             (a, b), (c, d) = s[x], s[y]
+            if skip_near_touches and near_touch(points, a, b, c, d):
+                continue
             if exact.classify_segments(fp[a], fp[b], fp[c], fp[d]) == "cross":
                 X = exact.intersection_point(fp[a], fp[b], fp[c], fp[d])
                 if X is not None and X not in inputs:
                     mag = float(np.max(np.abs(points[[a, b, c, d]])))
+                    if skip_near_touches and any(
+                        exact.close_in_ulps(p, X, 16.0, mag) for p in points.tolist()
+                    ):
+                        continue  # the engine makes that input point the crossing
                     out[X] = max(out.get(X, 0.0), mag)
     return sorted(out.items())
 

@@ -71,7 +71,9 @@ def test_crossing_pslg(method: str, pslg: Any) -> None:
         assert 1 <= tin.stats["zero_length_dropped"] <= zero
     else:
         assert tin.stats["zero_length_dropped"] == 0
-    crossings = support.proper_crossings(pts, segs)
+    # An end within a few ulps of another segment is put on it (a near touch): the two
+    # segments then meet there and need no crossing vertex.
+    crossings = support.proper_crossings(pts, segs, skip_near_touches=True)
     if crossings:
         event("proper crossing")
         assert tin.stats["crossings_noded"] >= 1
