@@ -154,6 +154,21 @@ CASES: dict[str, tuple[list[list[float]], list[list[int]]]] = {
         ],
         [[2, 5], [2, 6], [5, 6]],
     ),
+    # Thorough profile, sapidis: segment 2-4 runs exactly through row 1, and after the
+    # split there the head triangle's circle of piece 1-4 passes within an ulp of row 4.
+    # The cut landed 1 ulp from row 4, and the chain of 2-4 no longer covered the segment.
+    # A cut that close to the far end now takes the midpoint.
+    "sapidis_cut_one_ulp_from_the_far_end": (
+        [
+            [0.0, 0.0],
+            [400 / 9, 500 / 9],
+            [100 / 3, 800 / 9],
+            [400 / 9, 200 / 9],
+            [500 / 9, 200 / 9],
+            [500 / 9, 500 / 9],
+        ],
+        [[0, 1], [2, 4]],
+    ),
 }
 
 

@@ -732,7 +732,18 @@ impl<'t> Refiner<'t> {
         let length = distance(pa, pb);
         let forward = scale(sub(pb, pa), 1.0 / length);
         let t1 = chord_length(&self.tri.mesh, head, a, forward);
-        if t1 >= length {
+        // A circle through (or within float resolution of) the far end would cut there:
+        // the rest of the piece, a few ulps long, has no direction left to embed it by
+        // (the property tests found a cut 1 ulp from the end, whose chain then missed the
+        // segment). Such a cut takes the midpoint instead.
+        let resolution = FAR_END_ULPS
+            * f64::EPSILON
+            * pa[0]
+                .abs()
+                .max(pa[1].abs())
+                .max(pb[0].abs())
+                .max(pb[1].abs());
+        if t1 >= length - resolution {
             return self.cut_midpoint(piece, head);
         }
         let Some(v) = self.cut_inside(piece, head, a, forward, t1) else {
@@ -1236,6 +1247,10 @@ const APEX_ANGLE: f64 = 5.0 * std::f64::consts::PI / 180.0;
 /// (Found by the property tests: two segments from one vertex to (100, 33.33…) and
 /// (33.33…, 11.11…).)
 const OVERLAP_ANGLE: f64 = 1e-6;
+
+/// Sapidis' cut within this many ulps (of the piece's largest coordinate) of the far end
+/// is taken as reaching it (see `cut_sapidis`).
+const FAR_END_ULPS: f64 = 64.0;
 
 /// Vertices where two of `segments` meet at less than `APEX_ANGLE`.
 ///
