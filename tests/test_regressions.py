@@ -169,6 +169,26 @@ CASES: dict[str, tuple[list[list[float]], list[list[int]]]] = {
         ],
         [[0, 1], [2, 4]],
     ),
+    # Thorough profile, every method but bisect: at UTM coordinates segment 2-6 runs
+    # exactly through row 4, which is not a neighbour of either end. Refinement's cuts
+    # round off the segment's line, so no later piece ran exactly through row 4: the chain
+    # passed it 5 ulps away. Vertices on segments are now found before refinement
+    # (`split_units_by_grid`).
+    "utm_segment_exactly_through_a_far_vertex": (
+        [
+            [float.fromhex(x), float.fromhex(y)]
+            for x, y in [
+                ("0x1.e848000000000p+18", "0x1.312d000000000p+22"),
+                ("0x1.e84802d82d82ep+18", "0x1.312d000000000p+22"),
+                ("0x1.e848066666666p+18", "0x1.312d0016c16c1p+22"),
+                ("0x1.e84800b60b60bp+18", "0x1.312d0038e38e4p+22"),
+                ("0x1.e848044444444p+18", "0x1.312d002222222p+22"),
+                ("0x1.e84804fa4fa50p+18", "0x1.312d002222222p+22"),
+                ("0x1.e848000000000p+18", "0x1.312d0038e38e4p+22"),
+            ]
+        ],
+        [[2, 6]],
+    ),
 }
 
 

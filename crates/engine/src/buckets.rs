@@ -83,6 +83,11 @@ impl BucketGrid {
         self.slot(p[1], 1, self.rows) * self.columns + self.slot(p[0], 0, self.columns)
     }
 
+    /// The side of a bucket.
+    pub fn bucket_size(&self) -> f64 {
+        1.0 / self.inverse_size
+    }
+
     /// Calls `f` with every point id in the buckets meeting the box `x ± reach`.
     pub fn for_each_near(&self, x: [f64; 2], reach: f64, mut f: impl FnMut(u32)) {
         let (c0, c1) = (

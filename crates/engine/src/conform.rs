@@ -2,7 +2,9 @@
 //! check input → merge duplicates → (node crossings ‖ Delaunay) → refine → flat output.
 
 use crate::error::Error;
-use crate::etcm::{split_units, BudgetExceeded, Method, Plan, RefineStats, Refiner, Units};
+use crate::etcm::{
+    split_units, split_units_by_grid, BudgetExceeded, Method, Plan, RefineStats, Refiner, Units,
+};
 use crate::input::check_input;
 use crate::insert::{locate, Location as Walked};
 use crate::interp::{interpolate, value_in, Location as At, Outside as InterpOutside};
@@ -180,9 +182,9 @@ fn conform(
     let mut tri = built?;
     let delaunay = clock.lap();
     let (split, noded) = if plan.is_some() {
-        // No crossing: the noded pieces are the units. A vertex lying on one is found by
-        // the pieces' own walks in refinement (and split at there), so the walk along
-        // every segment that `split_units` makes is not needed.
+        // No crossing: the plan's units are the noded pieces split at the vertices lying
+        // on them, found beside the triangulation (`split_units_by_grid`), so the walk
+        // along every segment that `split_units` makes is not needed.
         // Noding ran on `nonzero` itself: its parents are already non-zero segment ids,
         // so the unit → segment step of `input_of` is the identity here.
         let split = Units {
@@ -347,7 +349,12 @@ const BESIDE_FROM: usize = 20_000;
 fn node_and_plan(coords: Vec<[f64; 2]>, segments: &[[u32; 2]]) -> (NodingResult, Option<Plan>) {
     let noded = node_segments_of(coords, segments);
     let crossed = noded.crossings > 0 || noded.crossings_at_ends > 0 || noded.unresolved > 0;
-    let plan = (!crossed).then(|| Plan::new(&noded.points, Units::as_given(&noded.segments)));
+    let plan = (!crossed).then(|| {
+        Plan::new(
+            &noded.points,
+            split_units_by_grid(&noded.points, &noded.segments),
+        )
+    });
     (noded, plan)
 }
 

@@ -20,6 +20,7 @@
 //! 3. otherwise cut it by the method's rule (`etcm`, `sapidis` or `bisect`);
 //! 4. every finished edge that an insertion flips away goes back on the stack.
 
+use crate::buckets::BucketGrid;
 use crate::finished::FinishedEdges;
 use crate::hash::FastSet;
 use crate::insert::{locate, Location};
@@ -959,6 +960,64 @@ pub fn split_units(mesh: &Mesh, segments: &[[u32; 2]]) -> Units {
     }
 }
 
+/// `split_units` for segments that neither cross nor touch (noding's pieces when it made
+/// no vertex), before the mesh exists: each split at the vertices of `coords` lying
+/// exactly on it, found in a bucket grid instead of by walking the mesh, so that it can run
+/// beside the triangulation. Same exact test, same units.
+///
+/// Why not leave those vertices to refinement: it finds a vertex on a piece only where
+/// the piece's own line runs exactly through it, and a piece that starts at a cut (a
+/// rounded point) misses by an ulp. Refinement then cut towards the vertex and embedded a
+/// chain that passed it a few ulps away (the property tests found one at UTM coordinates).
+pub fn split_units_by_grid(coords: &[[f64; 2]], segments: &[[u32; 2]]) -> Units {
+    let grid = BucketGrid::new(coords, 0.0);
+    let reach = grid.bucket_size();
+    let mut units: Vec<([u32; 2], u32)> = Vec::with_capacity(segments.len());
+    let mut on_vertices = 0;
+    let mut inner: Vec<u32> = Vec::new();
+    for (s, &[a, b]) in segments.iter().enumerate() {
+        let (pa, pb) = (coords[a as usize], coords[b as usize]);
+        // Collinear points lie between a and b exactly when their coordinate along an axis
+        // on which a and b differ does.
+        let axis = usize::from(pa[0] == pb[0]);
+        let (lo, hi) = (pa[axis].min(pb[axis]), pa[axis].max(pb[axis]));
+        // Windows of half-width `reach` centred at most `reach` apart along the segment
+        // cover every point of it.
+        let steps = (distance(pa, pb) / reach).ceil().max(1.0) as usize;
+        inner.clear();
+        for k in 0..=steps {
+            let x = add(pa, scale(sub(pb, pa), k as f64 / steps as f64));
+            grid.for_each_near(x, reach, |v| {
+                let p = coords[v as usize];
+                if p[axis] > lo && p[axis] < hi && orient2d(pa, pb, p) == 0.0 {
+                    inner.push(v);
+                }
+            });
+        }
+        inner.sort_unstable();
+        inner.dedup();
+        on_vertices += inner.len();
+        let from_a = |v: u32| (coords[v as usize][axis] - pa[axis]).abs();
+        inner.sort_by(|&x, &y| from_a(x).total_cmp(&from_a(y)));
+        let mut from = a;
+        for &x in inner.iter().chain([b].iter()) {
+            units.push(([from.min(x), from.max(x)], s as u32));
+            from = x;
+        }
+    }
+    units.sort_unstable();
+    let before = units.len();
+    units.dedup_by_key(|u| u.0);
+    let merged = before - units.len();
+    let (ends, owner) = units.into_iter().unzip();
+    Units {
+        ends,
+        owner,
+        on_vertices,
+        merged,
+    }
+}
+
 /// Vertices lying exactly on the open segment a–b, in order from a, found by walking the
 /// triangles it crosses. Orientation is always taken against the segment's own line, so
 /// the test is exact.
@@ -1392,6 +1451,39 @@ fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
 #[cfg(test)]
 mod test {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The grid finds exactly the vertices the mesh walk finds: lattice points (many on
+        /// each segment) at small and at UTM coordinates, any segments.
+        #[test]
+        fn split_units_by_grid_is_split_units(
+            cells in proptest::collection::btree_set((0i32..9, 0i32..9), 4..40),
+            picks in proptest::collection::vec((0usize..64, 0usize..64), 1..12),
+            utm in any::<bool>(),
+        ) {
+            let (offset, step) = if utm { ([500_000.0, 5_000_000.0], 0.01) } else { ([0.0, 0.0], 1.0) };
+            let coords: Vec<[f64; 2]> = cells
+                .iter()
+                .map(|&(x, y)| [offset[0] + f64::from(x) * step, offset[1] + f64::from(y) * step])
+                .collect();
+            let segments: Vec<[u32; 2]> = picks
+                .iter()
+                .map(|&(a, b)| [(a % coords.len()) as u32, (b % coords.len()) as u32])
+                .filter(|s| s[0] != s[1])
+                .collect();
+            let ids: Vec<u32> = (0..coords.len() as u32).collect();
+            let Ok(tri) = Triangulation::new(coords.clone(), &ids) else {
+                return Ok(()); // all collinear
+            };
+            let walked = split_units(&tri.mesh, &segments);
+            let gridded = split_units_by_grid(&coords, &segments);
+            prop_assert_eq!(&gridded.ends, &walked.ends);
+            prop_assert_eq!(&gridded.owner, &walked.owner);
+            prop_assert_eq!(gridded.on_vertices, walked.on_vertices);
+            prop_assert_eq!(gridded.merged, walked.merged);
+        }
+    }
 
     #[test]
     fn small_angle_apexes_are_the_vertices_with_a_narrow_gap() {
