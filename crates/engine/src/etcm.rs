@@ -25,6 +25,7 @@ use crate::finished::FinishedEdges;
 use crate::hash::FastSet;
 use crate::insert::{locate, Location};
 use crate::mesh::{next_halfedge, prev_halfedge, Mesh, EMPTY, GHOST};
+use crate::noding::magnitude;
 use crate::order::hilbert_keys;
 use crate::predicates::{incircle, orient2d};
 use crate::triangulate::Triangulation;
@@ -737,13 +738,7 @@ impl<'t> Refiner<'t> {
         // the rest of the piece, a few ulps long, has no direction left to embed it by
         // (the property tests found a cut 1 ulp from the end, whose chain then missed the
         // segment). Such a cut takes the midpoint instead.
-        let resolution = FAR_END_ULPS
-            * f64::EPSILON
-            * pa[0]
-                .abs()
-                .max(pa[1].abs())
-                .max(pb[0].abs())
-                .max(pb[1].abs());
+        let resolution = FAR_END_ULPS * f64::EPSILON * magnitude(pa, pb);
         if t1 >= length - resolution {
             return self.cut_midpoint(piece, head);
         }
@@ -915,6 +910,33 @@ impl Units {
     }
 }
 
+impl Units {
+    /// Units from (ends, segment) pieces: sorted, and a piece that another segment gave
+    /// already dropped (counted in `merged`).
+    fn from_pieces(mut units: Vec<([u32; 2], u32)>, on_vertices: usize) -> Self {
+        units.sort_unstable();
+        let before = units.len();
+        units.dedup_by_key(|u| u.0);
+        let merged = before - units.len();
+        let (ends, owner) = units.into_iter().unzip();
+        Units {
+            ends,
+            owner,
+            on_vertices,
+            merged,
+        }
+    }
+}
+
+/// The pieces of segment `s` = a–b between consecutive vertices of a, `inner`..., b.
+fn push_pieces(units: &mut Vec<([u32; 2], u32)>, a: u32, inner: &[u32], b: u32, s: u32) {
+    let mut from = a;
+    for &x in inner.iter().chain([b].iter()) {
+        units.push(([from.min(x), from.max(x)], s));
+        from = x;
+    }
+}
+
 pub fn split_units(mesh: &Mesh, segments: &[[u32; 2]]) -> Units {
     let mut units: Vec<([u32; 2], u32)> = Vec::with_capacity(segments.len());
     let mut on_vertices = 0;
@@ -939,25 +961,11 @@ pub fn split_units(mesh: &Mesh, segments: &[[u32; 2]]) -> Units {
     let by_start = by_place.into_iter().map(|keyed| keyed as u32);
     for s in by_start {
         let [a, b] = segments[s as usize];
-        let mut from = a;
         let inner = vertices_on_segment(mesh, a, b);
         on_vertices += inner.len();
-        for x in inner.into_iter().chain([b]) {
-            units.push(([from.min(x), from.max(x)], s));
-            from = x;
-        }
+        push_pieces(&mut units, a, &inner, b, s);
     }
-    units.sort_unstable();
-    let before = units.len();
-    units.dedup_by_key(|u| u.0);
-    let merged = before - units.len();
-    let (ends, owner) = units.into_iter().unzip();
-    Units {
-        ends,
-        owner,
-        on_vertices,
-        merged,
-    }
+    Units::from_pieces(units, on_vertices)
 }
 
 /// `split_units` for segments that neither cross nor touch (noding's pieces when it made
@@ -999,23 +1007,9 @@ pub fn split_units_by_grid(coords: &[[f64; 2]], segments: &[[u32; 2]]) -> Units 
         on_vertices += inner.len();
         let from_a = |v: u32| (coords[v as usize][axis] - pa[axis]).abs();
         inner.sort_by(|&x, &y| from_a(x).total_cmp(&from_a(y)));
-        let mut from = a;
-        for &x in inner.iter().chain([b].iter()) {
-            units.push(([from.min(x), from.max(x)], s as u32));
-            from = x;
-        }
+        push_pieces(&mut units, a, &inner, b, s as u32);
     }
-    units.sort_unstable();
-    let before = units.len();
-    units.dedup_by_key(|u| u.0);
-    let merged = before - units.len();
-    let (ends, owner) = units.into_iter().unzip();
-    Units {
-        ends,
-        owner,
-        on_vertices,
-        merged,
-    }
+    Units::from_pieces(units, on_vertices)
 }
 
 /// Vertices lying exactly on the open segment a–b, in order from a, found by walking the

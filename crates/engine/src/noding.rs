@@ -215,8 +215,9 @@ fn near_distance(magnitude: f64) -> f64 {
     SNAP_ULPS * f64::EPSILON * magnitude
 }
 
+/// The largest coordinate magnitude of p and q: the scale of their rounding errors.
 #[inline]
-fn magnitude(p: [f64; 2], q: [f64; 2]) -> f64 {
+pub(crate) fn magnitude(p: [f64; 2], q: [f64; 2]) -> f64 {
     p[0].abs().max(p[1].abs()).max(q[0].abs()).max(q[1].abs())
 }
 

@@ -70,17 +70,14 @@ fn to_i64<T: Copy + Into<i64>>(data: &[T]) -> Vec<i64> {
 /// The mesh and its statistics as a dict of numpy arrays and numbers.
 fn conformed_to_dict<'py>(py: Python<'py>, mut out: Conformed) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let n_vertices = out.vertices.len();
-    let flat_vertices = std::mem::take(&mut out.vertices).into_flattened();
-    let vertices = Array2::from_shape_vec((n_vertices, 2), flat_vertices).expect("shape matches");
-    d.set_item("vertices", vertices.into_pyarray(py))?;
-    d.set_item("triangles", {
-        let n = out.triangles.len();
-        let flat = std::mem::take(&mut out.triangles).into_flattened();
-        Array2::from_shape_vec((n, 3), flat)
-            .expect("shape matches")
-            .into_pyarray(py)
-    })?;
+    d.set_item(
+        "vertices",
+        rows_array(std::mem::take(&mut out.vertices)).into_pyarray(py),
+    )?;
+    d.set_item(
+        "triangles",
+        rows_array(std::mem::take(&mut out.triangles)).into_pyarray(py),
+    )?;
     d.set_item(
         "constraint_edges",
         to_array2::<2, u32, i64>(&out.constraint_edges).into_pyarray(py),
@@ -713,9 +710,10 @@ fn contour_inputs<'a>(
     ))
 }
 
-fn xy_array(xy: Vec<[f64; 2]>) -> Array2<f64> {
-    let n = xy.len();
-    Array2::from_shape_vec((n, 2), xy.into_flattened()).expect("shape matches")
+/// Rows as an (n, K) array, without copying them.
+fn rows_array<const K: usize, T>(rows: Vec<[T; K]>) -> Array2<T> {
+    let n = rows.len();
+    Array2::from_shape_vec((n, K), rows.into_flattened()).expect("shape matches")
 }
 
 fn offsets(o: &[usize]) -> Vec<i64> {
@@ -740,7 +738,7 @@ fn contour_lines<'py>(
     d.set_item("part_level", to_i64(&out.part_level).into_pyarray(py))?;
     d.set_item("part_closed", out.part_closed.into_pyarray(py))?;
     d.set_item("degenerate_dropped", out.degenerate_dropped)?;
-    d.set_item("xy", xy_array(out.xy).into_pyarray(py))?;
+    d.set_item("xy", rows_array(out.xy).into_pyarray(py))?;
     Ok(d)
 }
 
@@ -767,7 +765,7 @@ fn depth_areas<'py>(
     d.set_item("band_area", out.band_area.into_pyarray(py))?;
     d.set_item("degenerate_dropped", out.degenerate_dropped)?;
     d.set_item("anomalies", out.anomalies)?;
-    d.set_item("xy", xy_array(out.xy).into_pyarray(py))?;
+    d.set_item("xy", rows_array(out.xy).into_pyarray(py))?;
     Ok(d)
 }
 
