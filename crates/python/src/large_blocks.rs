@@ -158,21 +158,28 @@ impl FreeRanges {
     /// The shortest free range that holds `len` bytes, with its tail kept apart; else the
     /// longest range, to be grown (growing keeps its pages and maps only the difference).
     fn take(&mut self, len: usize) -> Taken {
+        if let Some(addr) = self.take_fitting(len) {
+            return Taken::Fits(addr);
+        }
         let kept = self.kept();
-        let fitting = (0..kept.len())
-            .filter(|&i| kept[i].1 >= len)
-            .min_by_key(|&i| kept[i].1);
-        let Some(i) = fitting.or_else(|| (0..kept.len()).max_by_key(|&i| kept[i].1)) else {
+        let Some(i) = (0..kept.len()).max_by_key(|&i| kept[i].1) else {
             return Taken::Empty;
         };
         let (addr, have) = self.remove(i);
-        if have < len {
-            return Taken::Grow(addr, have);
-        }
+        Taken::Grow(addr, have)
+    }
+
+    /// The start of the shortest free range that holds `len` bytes, its tail kept apart.
+    fn take_fitting(&mut self, len: usize) -> Option<usize> {
+        let kept = self.kept();
+        let i = (0..kept.len())
+            .filter(|&i| kept[i].1 >= len)
+            .min_by_key(|&i| kept[i].1)?;
+        let (addr, have) = self.remove(i);
         if have > len {
             self.put(addr + len, have - len);
         }
-        Taken::Fits(addr)
+        Some(addr)
     }
 
     /// `extra` bytes of the free range that starts at `addr`, if it holds them: growing a
@@ -367,6 +374,16 @@ mod mapped {
         if free_ranges().take_at(addr + len, new_len - len) {
             return addr as *mut u8;
         }
+        // A kept range that fits is worth a copy: its pages are (nearly always) faulted in
+        // already, while growing maps the difference fresh, and the kernel's clearing of
+        // a fresh page costs more than copying one (a Vec that doubles from 8 to 16 MB
+        // paid some 4 ms here against 1 ms for the copy).
+        let fitting = free_ranges().take_fitting(new_len);
+        if let Some(moved) = fitting {
+            std::ptr::copy_nonoverlapping(addr as *const u8, moved as *mut u8, len);
+            free(addr, len);
+            return moved as *mut u8;
+        }
         grow(addr, len, new_len, true)
     }
 
@@ -518,6 +535,31 @@ mod tests {
             assert_eq!(release(), mapped_len(layout.size()));
         }
         assert_eq!(release(), 0);
+    }
+
+    #[test]
+    fn a_block_that_cannot_grow_in_place_moves_into_a_kept_range_that_fits() {
+        let _serial = serial();
+        release();
+        let small = Layout::from_size_align(2 * HUGE_FROM, 8).unwrap();
+        let large = Layout::from_size_align(4 * HUGE_FROM, 8).unwrap();
+        unsafe {
+            let spare = LargeBlockAlloc.alloc(large);
+            let block = LargeBlockAlloc.alloc(small);
+            LargeBlockAlloc.dealloc(spare, large);
+            std::ptr::write_bytes(block, 5, small.size());
+            let grown = LargeBlockAlloc.realloc(block, small, large.size());
+            assert!((0..small.size()).step_by(4091).all(|i| *grown.add(i) == 5));
+            if cfg!(target_os = "linux") {
+                // Moved into the kept range (the old block is kept now), or grown in place
+                // into it where the kernel mapped it right after the block; either way
+                // 8 MB stay kept. Growing by fresh pages would have left all 16 kept.
+                assert!(grown == spare || grown == block);
+                assert_eq!(release(), mapped_len(small.size()));
+            }
+            LargeBlockAlloc.dealloc(grown, large);
+        }
+        release();
     }
 
     /// A child forked while another thread holds the allocator's lock can still allocate.
