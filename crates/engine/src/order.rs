@@ -3,9 +3,16 @@
 //!
 //! Random order alone keeps the expected work linear but makes every walk long and every
 //! memory access a cache miss; Hilbert order alone makes walks short but can build long
-//! skinny intermediate triangulations. Rounds of doubling size, each sorted along the
-//! Hilbert curve, give both. The hash that picks the rounds uses a fixed seed, so the
+//! skinny intermediate triangulations. Rounds that grow geometrically, each sorted along
+//! the Hilbert curve, give both. The hash that picks the rounds uses a fixed seed, so the
 //! order (and therefore the triangulation of cocircular points) is the same on every run.
+//!
+//! Each round is 8 times the size of the one before, not the textbook 2: every round
+//! sweeps the whole mesh built so far once more, in curve order, and at a million points
+//! that mesh is twice the size of the last-level cache. With rounds of 1/8 the
+//! triangulation of 1e6 points ran 9 % faster (uniform; 12 % on clustered points) and of
+//! 85 000 points 2 % faster, with 6 % more flips. Rounds of 1/16 and 1/32 were no faster
+//! and slower on clustered points; pure Hilbert order (one round) was 35 % slower.
 //!
 //! All points are sorted along the curve once (a stable radix sort on 32-bit keys), and the
 //! rounds are then picked out of that sorted list in one stable counting pass, so each round
@@ -202,20 +209,24 @@ fn mix(mut x: u64) -> u64 {
     x ^ (x >> 31)
 }
 
-/// The number of BRIO rounds for `n` points: rounds halve down to about `FIRST_ROUND`.
+/// Each BRIO round is about `2^ROUND_GROWTH_BITS - 1` times as large as all before it.
+const ROUND_GROWTH_BITS: usize = 3;
+
+/// The number of BRIO rounds for `n` points: rounds shrink by `2^ROUND_GROWTH_BITS` down
+/// to about `FIRST_ROUND`.
 fn n_rounds(n: usize) -> usize {
     let mut rounds: usize = 1;
     let mut size = n;
     while size > FIRST_ROUND {
-        size /= 2;
+        size >>= ROUND_GROWTH_BITS;
         rounds += 1;
     }
     rounds
 }
 
 /// The BRIO round of point `id` when `last` is the last round: a hash of the id puts it in
-/// the last round with probability 1/2, the one before with 1/4, and so on, so each round
-/// is about as large as all before it, and the first takes the rest.
+/// the last round with probability 7/8, the one before with 7/64, and so on, so each round
+/// is about 7 times as large as all before it, and the first takes the rest.
 ///
 /// Why a hash: a seeded shuffle cut at n/2, n/4, ... gave the same rounds with exact
 /// sizes, but its random swaps across the whole id array cost 20 ms at 1e6 points (40 %
@@ -224,8 +235,9 @@ fn n_rounds(n: usize) -> usize {
 /// in Hilbert order, which is random in memory (6 ms at 1e6 points).
 #[inline]
 fn round_of(id: u32, last: usize) -> usize {
-    // Leading zeros of a uniform hash: k with probability 2^-(k+1).
-    let from_last = mix(u64::from(id) ^ ROUND_SEED).leading_zeros() as usize;
+    // Leading zeros of a uniform hash: k with probability 2^-(k+1); 0..3 mean the last round.
+    let zeros = mix(u64::from(id) ^ ROUND_SEED).leading_zeros() as usize;
+    let from_last = zeros / ROUND_GROWTH_BITS;
     last.saturating_sub(from_last)
 }
 
@@ -439,23 +451,23 @@ mod test {
     }
 
     #[test]
-    fn brio_rounds_double() {
+    fn brio_rounds_grow_eightfold() {
         let pts: Vec<[f64; 2]> = (0..100_000)
             .map(|i| [(i % 317) as f64, (i / 317) as f64])
             .collect();
         let ids: Vec<u32> = (0..pts.len() as u32).collect();
         let order = brio_order(&pts, &ids);
-        // Each round is sorted along the curve, so the keys only drop between rounds (12
-        // rounds: about 49, 49, 98, ..., 25 000, 50 000 points), and the last holds about
-        // half the points (a binomial count: 50 000 +- 158 is one standard deviation).
+        // Each round is sorted along the curve, so the keys only drop between rounds (5
+        // rounds: about 24, 171, 1 367, 10 937, 87 500 points), and the last holds 7/8 of
+        // the points (a binomial count: 87 500 +- 105 is one standard deviation).
         let keys = hilbert_keys(&pts, &order);
         let drops: Vec<usize> = (1..keys.len()).filter(|&k| keys[k] < keys[k - 1]).collect();
-        assert!(drops.len() <= 11, "{} drops", drops.len());
+        assert!(drops.len() <= 4, "{} drops", drops.len());
         let last = keys.len() - drops.last().copied().unwrap_or(0);
-        assert!(last.abs_diff(50_000) < 1_000, "last round {last}");
+        assert!(last.abs_diff(87_500) < 600, "last round {last}");
         let before = drops[drops.len() - 1] - drops[drops.len() - 2];
         assert!(
-            before.abs_diff(25_000) < 1_000,
+            before.abs_diff(10_937) < 600,
             "round before the last {before}"
         );
     }
