@@ -196,6 +196,22 @@ def test_utm_millimetre_lattice_exact_cocircular(method: str) -> None:
     assert_valid(tin, pts, segs)
 
 
+def test_utm_decimal_grid_exact_cocircular(method: str) -> None:
+    # A 0.1 m grid at a decimal UTM origin, as gridded multibeam soundings come: the
+    # coordinates are rounded, their differences exact, and the unit squares cocircular
+    # or within a few ulps of it. The engine decides these tests by integer arithmetic.
+    pts = support.grid(24, 24, 0.1, (323_456.78, 4_567_890.12))
+    # and some a few ulps off it, so that the tests are decided by a hair
+    r = np.random.default_rng(12)
+    nudged = r.choice(len(pts), size=len(pts) // 3, replace=False)
+    away = np.where(r.random((len(nudged), 2)) < 0.5, -np.inf, np.inf)
+    for _ in range(2):
+        pts[nudged] = np.nextafter(pts[nudged], away)
+    segs = np.array([[0, 575], [23, 552], [24 * 5, 24 * 5 + 23], [7, 24 * 23 + 16], [30, 400]])
+    tin = run_or_budget(pts, segs, method)
+    assert_valid(tin, pts, segs)
+
+
 def test_utm_random_pslg(method: str) -> None:
     r = np.random.default_rng(9)
     pts = np.array([500_000.0, 5_000_000.0]) + r.integers(0, 2000, size=(300, 2)) * 0.001
