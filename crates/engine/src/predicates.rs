@@ -48,8 +48,16 @@ pub fn incircle(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> f64 {
     if det > bound || -det > bound {
         return det;
     }
-    incircle_on_lattice(a, b, c, d)
-        .unwrap_or_else(|| robust::incircle(coord(a), coord(b), coord(c), coord(d)))
+    incircle_undecided(coord(a), coord(b), coord(c), coord(d))
+}
+
+/// The exact sign where the first stage could not decide. Kept out of line so that the
+/// first stage stays small enough to inline into the walk and flip loops.
+#[inline(never)]
+fn incircle_undecided(a: Coord<f64>, b: Coord<f64>, c: Coord<f64>, d: Coord<f64>) -> f64 {
+    let point = |p: Coord<f64>| [p.x, p.y];
+    incircle_on_lattice(point(a), point(b), point(c), point(d))
+        .unwrap_or_else(|| robust::incircle(a, b, c, d))
 }
 
 /// The exact sign of the incircle determinant (1, -1 or 0) by integer arithmetic, when
