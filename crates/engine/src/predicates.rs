@@ -26,7 +26,9 @@ pub fn orient2d(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
 /// The first, floating-point stage is `robust::incircle`'s own, restated here so that it
 /// inlines into the flip and walk loops (a call per test was 15 % of triangulation time):
 /// the same operations in the same order, so the same value, and the same error bound.
-/// Only when that bound cannot decide is the adaptive predicate called.
+/// Only when that bound cannot decide does an exact evaluation follow: by integers where
+/// the coordinates allow it (`incircle_on_lattice`, which returns only the sign, 1, -1 or
+/// 0), else by the adaptive predicate.
 #[inline]
 pub fn incircle(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> f64 {
     // Shewchuk's bound for the first stage, with his epsilon (half an ulp of 1).
@@ -164,7 +166,7 @@ impl Wide {
         let (u1, u0) = (u >> 64, u & u128::from(u64::MAX));
         let (v1, v0) = (v >> 64, v & u128::from(u64::MAX));
         let (p00, p01, p10, p11) = (u0 * v0, u0 * v1, u1 * v0, u1 * v1);
-        // Below 3 · 2^64: the carries into the high half are in its top bits.
+        // `middle` is below 3 · 2^64; what it holds from bit 64 up carries into `high`.
         let middle = (p00 >> 64) + (p01 & u128::from(u64::MAX)) + (p10 & u128::from(u64::MAX));
         let magnitude = Wide {
             high: p11 + (p01 >> 64) + (p10 >> 64) + (middle >> 64),
