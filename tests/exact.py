@@ -755,7 +755,9 @@ def _near_line(ex: ExactCoords, p: int, q: int, w: int, len2: int, den: int, ulp
         return True
     xy = ex.xy
     scale = max(abs(float(xy[i, j])) for i in (p, q, w) for j in (0, 1))
-    length = math.sqrt(len2) / den
+    # True division of the big integers rounds once; sqrt(len2) alone can overflow a
+    # float when a coordinate is subnormal and the common denominator is 2^1074.
+    length = math.sqrt(len2 / (den * den))
     tol = Fraction(ulps * ulp(scale) + 2.0 * ulps * EPS * 2.0 * length)
     tol2 = tol * tol
     return o * o * tol2.denominator <= tol2.numerator * den * den * len2
