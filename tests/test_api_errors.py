@@ -46,6 +46,26 @@ def test_non_finite_in_delaunay() -> None:
         tin_refine.delaunay(p)
 
 
+# --- magnitudes the exact predicates cannot handle ---------------------------------------
+
+
+@pytest.mark.parametrize("bad", [5e-324, 1e-80, -1e-50, 1e46, -1e80])
+def test_coordinate_magnitude_out_of_range_is_named(method: str, bad: float) -> None:
+    # At 1e-80 the predicates' products underflow: refinement used to walk for ever.
+    p = PTS.copy()
+    p[4, 1] = bad
+    with pytest.raises(ValueError, match=r"points\[4\] has coordinate .*2\^-150"):
+        call(p, method=method)
+    with pytest.raises(ValueError, match=r"points\[4\]"):
+        tin_refine.delaunay(p)
+
+
+def test_coordinate_magnitudes_at_the_limits_are_triangulated() -> None:
+    for scale in (2.0**-149, 2.0**148):
+        tin = call(PTS * scale)
+        support.assert_valid(tin, PTS * scale, SEGS)
+
+
 def test_non_finite_float32() -> None:
     p = PTS.astype(np.float32)
     p[4, 1] = np.float32("nan")

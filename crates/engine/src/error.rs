@@ -7,6 +7,9 @@ use std::fmt;
 pub enum Error {
     /// A coordinate is NaN or infinite.
     NonFinite { index: usize },
+    /// A coordinate is nonzero but outside the magnitudes for which the exact predicates
+    /// are exact (see `input::MIN_MAGNITUDE`).
+    MagnitudeOutOfRange { index: usize, value: f64 },
     /// A segment refers to a point that does not exist.
     SegmentIndexOutOfRange {
         segment: usize,
@@ -23,6 +26,11 @@ impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Error::NonFinite { index } => write!(f, "points[{index}] is not finite"),
+            Error::MagnitudeOutOfRange { index, value } => write!(
+                f,
+                "points[{index}] has coordinate {value:e}: exact predicates need 0 or a \
+                 magnitude between 2^-150 (7.0e-46) and 2^150 (1.4e45)"
+            ),
             Error::SegmentIndexOutOfRange {
                 segment,
                 index,

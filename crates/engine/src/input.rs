@@ -2,13 +2,31 @@
 
 use crate::error::Error;
 
-/// Every coordinate finite, every segment index inside `0..n_points`.
+/// The smallest nonzero coordinate magnitude accepted.
+///
+/// Shewchuk's predicates are exact only while no intermediate value underflows or
+/// overflows. Nonzero coordinates of at least 2^-150 differ by at least 2^-202 where they
+/// differ, so incircle's degree-4 terms, tails included, stay above 2^-808 and the
+/// smallest parts of their expansions far above the 2^-1022 where underflow begins. At
+/// 1e-80 m the refinement's walks looped for ever on wrong signs.
+pub const MIN_MAGNITUDE: f64 = 1.0 / (1u128 << 100) as f64 / (1u64 << 50) as f64;
+/// The largest coordinate magnitude accepted (degree-4 terms stay below 2^606).
+pub const MAX_MAGNITUDE: f64 = (1u128 << 100) as f64 * (1u64 << 50) as f64;
+
+/// Every coordinate finite and 0 or of a magnitude the predicates handle exactly, every
+/// segment index inside `0..n_points`.
 pub fn check_input(points: &[[f64; 2]], segments: &[[i64; 2]]) -> Result<(), Error> {
     if let Some(index) = points
         .iter()
         .position(|p| !(p[0].is_finite() && p[1].is_finite()))
     {
         return Err(Error::NonFinite { index });
+    }
+    let usable = |x: f64| x == 0.0 || (MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&x.abs());
+    if let Some(index) = points.iter().position(|p| !(usable(p[0]) && usable(p[1]))) {
+        let p = points[index];
+        let value = if usable(p[0]) { p[1] } else { p[0] };
+        return Err(Error::MagnitudeOutOfRange { index, value });
     }
     let n_points = points.len();
     for (segment, s) in segments.iter().enumerate() {
@@ -64,6 +82,26 @@ fn sortable_bits(x: f64) -> u64 {
 #[cfg(test)]
 mod test {
     use super::*;
+
+    #[test]
+    fn magnitudes_the_predicates_cannot_handle_name_the_index() {
+        assert_eq!(MIN_MAGNITUDE, 2f64.powi(-150));
+        assert_eq!(MAX_MAGNITUDE, 2f64.powi(150));
+        let ok = [[0.0, -0.0], [MIN_MAGNITUDE, -MAX_MAGNITUDE], [1.0, 5e6]];
+        assert_eq!(check_input(&ok, &[]), Ok(()));
+        for bad in [5e-324, 1e-50, -1e-46, 1e46, -2e45] {
+            let pts = [[0.0, 0.0], [1.0, 1.0], [2.0, bad]];
+            assert_eq!(
+                check_input(&pts, &[]),
+                Err(Error::MagnitudeOutOfRange {
+                    index: 2,
+                    value: bad
+                })
+            );
+        }
+        let msg = check_input(&[[1e-60, 0.0]], &[]).unwrap_err().to_string();
+        assert!(msg.starts_with("points[0] has coordinate 1e-60"), "{msg}");
+    }
 
     #[test]
     fn non_finite_names_the_index() {
