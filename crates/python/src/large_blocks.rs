@@ -376,8 +376,8 @@ mod mapped {
         }
         // A kept range that fits is worth a copy: its pages are (nearly always) faulted in
         // already, while growing maps the difference fresh, and the kernel's clearing of
-        // a fresh page costs more than copying one (a Vec that doubles from 8 to 16 MB
-        // paid some 4 ms here against 1 ms for the copy).
+        // a fresh page costs more than copying one (5-10 µs per 4 KiB on the development
+        // VM). Repeated 1e6-point calls went from 600-1 700 page faults each to 0-40.
         let fitting = free_ranges().take_fitting(new_len);
         if let Some(moved) = fitting {
             std::ptr::copy_nonoverlapping(addr as *const u8, moved as *mut u8, len);
