@@ -240,7 +240,7 @@ def test_failing_write_leaves_nothing(
         raise RuntimeError("disk full")
 
     monkeypatch.setattr(module, "format_rows", fail_after_some)
-    with pytest.raises(RuntimeError, match="disk full"):
+    with pytest.raises(OutputError, match=rf"out\{suffix}: cannot write: disk full"):
         write_tin(grid_tin(), tmp_path / f"out{suffix}")
     assert list(tmp_path.iterdir()) == []
 

@@ -154,7 +154,8 @@ def test_gpkg_failing_write_leaves_nothing(tmp_path: Path, monkeypatch: pytest.M
         real(path, layer, *args, **kwargs)
 
     monkeypatch.setattr(gpkg, "_write_layer", fail_on_vertices)
-    with pytest.raises(RuntimeError, match="disk full"):
+    # A writer's failure is one OutputError naming the target, not the temporary file.
+    with pytest.raises(OutputError, match=r"out\.gpkg: cannot write: disk full"):
         write_tin(grid_tin(), tmp_path / "out.gpkg")
     assert list(tmp_path.iterdir()) == []
 
@@ -242,7 +243,7 @@ def test_shapefile_failing_write_leaves_nothing(
         real(path, layer, *args, **kwargs)
 
     monkeypatch.setattr(gpkg, "_write_layer", fail_on_vertices)
-    with pytest.raises(RuntimeError, match="disk full"):
+    with pytest.raises(OutputError, match="cannot write: disk full"):
         gpkg.write_shapefile(grid_tin(), tmp_path / "s.shp")
     assert list(tmp_path.iterdir()) == []
 

@@ -40,8 +40,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import tempfile
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,7 +50,7 @@ from pyogrio import raw
 from ..attributes import TRIANGLE_FIELDS, triangle_attributes, triangle_corners
 from ..errors import OutputError
 from ..survey import LINE_KINDS, VERTEX_SOURCES, SurfaceTin
-from .atomic import atomic_path, check_output
+from .atomic import atomic_files, atomic_path, check_output
 
 # ISO WKB geometry type codes with Z (OGC 06-103r4 §8.2.3: 1000 + the 2-D code).
 _WKB_POINT_Z = 1001
@@ -368,35 +366,23 @@ def write_shapefile(
     """Write the ``triangles`` and ``vertices`` layers as two Shapefiles
     (:func:`shapefile_paths`), each with its .shx, .dbf, .prj and .cpg.
 
-    Atomic as a set: both are written into a temporary directory beside the target and
-    then renamed, companions first and each ``.shp`` last, so a reader never finds a
-    ``.shp`` without its parts. Refused if any file of the set exists, unless
-    ``overwrite``; then stale companions (an old ``.qix`` index, ...) are removed too.
-    DBF text keeps 15 decimals of the fields; the geometry's Z is binary and exact.
+    Atomic as a set (:func:`~tin_refine.io.atomic.atomic_files`): both are written into a
+    temporary directory beside the target, read back, and renamed, companions first and
+    each ``.shp`` last, so a reader never finds a ``.shp`` without its parts. Refused if
+    any file of the set exists, unless ``overwrite``; then stale companions (an old
+    ``.qix`` index, ...) are removed too. DBF text keeps 15 decimals of the fields; the
+    geometry's Z is binary and exact.
     """
     targets = shapefile_paths(path)
     inputs = [Path(p) for p in inputs]
-    for shp in targets.values():
-        for part in _parts(shp, SHAPEFILE_PARTS):
-            check_output(part, inputs, overwrite)
+    parts = [part for shp in targets.values() for part in _parts(shp, SHAPEFILE_PARTS)]
+    for part in parts:
+        check_output(part, inputs, overwrite)
     layers = {layer.name: layer for layer in vector_layers(tin)}
-    parent = next(iter(targets.values())).parent
-    tmpdir = Path(tempfile.mkdtemp(prefix=f".{Path(path).stem}.", suffix=".tmp", dir=parent))
-    try:
+    # .shp last: the file a reader opens first appears only when its parts are in place.
+    ordered = sorted(parts, key=lambda p: p.suffix.lower() == ".shp")
+    stale = [p for shp in targets.values() for p in _parts(shp, _STALE_SHAPEFILE_PARTS)]
+    main = list(targets.values())
+    with atomic_files(ordered, overwrite, remove_on_install=stale, locked=main) as tmpdir:
         for name, shp in targets.items():
             _write_layer(tmpdir / shp.name, layers[name], tin, "ESRI Shapefile", encoding="UTF-8")
-        _move_shapefile_set(tmpdir, list(targets.values()), overwrite)
-    finally:
-        shutil.rmtree(tmpdir, ignore_errors=True)
-
-
-def _move_shapefile_set(tmpdir: Path, targets: list[Path], overwrite: bool) -> None:
-    written = {p.name for p in tmpdir.iterdir()}
-    if overwrite:
-        for shp in targets:
-            for stale in _parts(shp, _STALE_SHAPEFILE_PARTS):
-                if stale.name not in written and stale.exists():
-                    stale.unlink()
-    # .shp last: the file a reader opens first appears only when its parts are in place.
-    for name in sorted(written, key=lambda n: n.lower().endswith(".shp")):
-        os.replace(tmpdir / name, tmpdir.parent / name)

@@ -51,6 +51,25 @@ def output_paths(path: str | os.PathLike[str], format: str | None = None) -> lis
     return [Path(path)]
 
 
+def output_files(path: str | os.PathLike[str], format: str | None = None) -> list[Path]:
+    """Every file :func:`write_tin` may make for ``path``: the main files, and a
+    Shapefile set's ``.shx``, ``.dbf``, ``.prj`` and ``.cpg``."""
+    name = format_for(path, format)
+    if name != "shp":
+        return output_paths(path, name)
+    from .gpkg import SHAPEFILE_PARTS, shapefile_paths
+
+    return [
+        shp.with_name(shp.stem + suffix)
+        for shp in shapefile_paths(path).values()
+        for suffix in SHAPEFILE_PARTS
+    ]
+
+
+#: Modules each format's writer needs beyond numpy (for the CLI's check before the work).
+MODULES = {"gpkg": ("pyogrio",), "shp": ("pyogrio",), "landxml": (), "2dm": ()}
+
+
 def _writer(name: str) -> Callable[..., None]:
     if name in ("gpkg", "shp"):
         from . import gpkg

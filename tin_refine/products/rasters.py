@@ -398,7 +398,7 @@ def _container_attrs(data_coding_format: int) -> dict:
 
 def write_s102(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
     """IHO S-102 edition 3.0 through h5py (see the module notes)."""
-    import h5py
+    from ..io.hdf5 import hdf5_file
 
     epsg = utm_epsg(grid.crs)
     datum = s100_vertical_datum(grid.vertical_datum)
@@ -408,7 +408,7 @@ def write_s102(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = Fa
     values["uncertainty"] = np.where(valid, grid.uncertainty[::-1], np.float32(S102_FILL))
     quality = np.where(valid, grid.flag[::-1], 0).astype(np.uint32)
     now = _dt.datetime.now(_dt.timezone.utc)
-    with atomic_path(Path(path), overwrite=overwrite) as tmp, h5py.File(tmp, "w") as f:
+    with atomic_path(Path(path), overwrite=overwrite) as tmp, hdf5_file(tmp) as f:
         _s102_root(f, grid, epsg, datum, now)
         _s102_feature_information(f)
         _s102_bathymetry(f, grid, values, now)
