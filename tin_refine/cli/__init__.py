@@ -1,9 +1,12 @@
 """The ``tin-refine`` command line.
 
 Subcommands are verbs (``build``, ``batch``, ``grid``, ``info``, ``triangulate``). Data and ``--json``
-summaries go to stdout, logs to stderr. Exit codes: 0 ok, 1 failure, 2 usage. Outputs are
-written to a temporary file beside the target and renamed into place; an existing output
-is replaced only with ``--overwrite``, and an input is never overwritten.
+summaries go to stdout, logs to stderr. Exit codes: 0 ok, 1 failure, 2 usage, 130 SIGINT,
+143 SIGTERM. Every output follows :mod:`tin_refine.io.atomic`: checked before the work,
+locked against other runs, written to a temporary file beside the target, read back, and
+renamed into place only when every output of the command is written, so a failed or
+interrupted command leaves none of its outputs. An existing output is replaced only with
+``--overwrite``, and an input is never overwritten.
 """
 
 from __future__ import annotations
@@ -13,8 +16,17 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import TinRefineError
-from . import batch, build, contours, grid, info, triangulate
-from .common import CliError, Log, emit_summary
+from . import batch, build, contours, grid, info, signals, triangulate
+from .common import (
+    IO_MODULES,
+    CliError,
+    Log,
+    missing_module_message,
+    one_line,
+    summary_json,
+    warnings_as_lines,
+    write_report,
+)
 
 __all__ = ["CliError", "main"]
 
@@ -31,24 +43,44 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from ..io.atomic import output_run
+
     args = parser().parse_args(argv)
-    try:
-        summary = args.run(args)
-    except (CliError, TinRefineError, ValueError, OSError) as exc:
-        if args.verbose:
+    verbose = bool(getattr(args, "verbose", False))
+    with signals.handled(), warnings_as_lines(args.quiet):
+        try:
+            with output_run(quiet_native=not verbose) as run:
+                summary = args.run(args)
+                if summary is not None:
+                    write_report(args, summary)
+                run.commit()
+        except SystemExit:
             raise
-        print(f"tin-refine: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("tin-refine: interrupted", file=sys.stderr)
-        return 130
-    except Exception as exc:
-        if args.verbose:
-            raise
-        print(f"tin-refine: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 1
+        except BaseException as exc:  # noqa: BLE001 - every failure is one line and a code
+            return _failed(exc, verbose)
     if summary is None:  # the command printed its own output (info)
         return 0
-    emit_summary(args, summary)
+    if getattr(args, "json", False):
+        print(summary_json(summary))
     Log(args.quiet).info(args.done(args, summary))
     return int(summary.get("exit_code", 0)) if isinstance(summary, dict) else 0
+
+
+def _failed(exc: BaseException, verbose: bool) -> int:
+    """Prints the one line for ``exc`` (re-raises it with ``-v``); the exit code."""
+    signum = signals.signal_of(exc)
+    if signum is not None:
+        what = "interrupted" if signum.name == "SIGINT" else "terminated"
+        print(f"tin-refine: {what} ({signum.name}); temporary files removed", file=sys.stderr)
+        return signals.EXIT_CODES[signum]
+    if verbose:
+        raise exc
+    if isinstance(exc, ImportError) and (exc.name or "").split(".")[0] in IO_MODULES:
+        message = missing_module_message(exc.name.split(".")[0])
+        print(f"tin-refine: error: {message}", file=sys.stderr)
+    elif isinstance(exc, (CliError, TinRefineError, ValueError, OSError)):
+        print(f"tin-refine: error: {one_line(str(exc))}", file=sys.stderr)
+    else:
+        text = one_line(f"{type(exc).__name__}: {exc}")
+        print(f"tin-refine: internal error: {text}", file=sys.stderr)
+    return 1

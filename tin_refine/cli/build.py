@@ -9,9 +9,10 @@ from pathlib import Path
 from typing import Any
 
 from .. import api
+from ..io.atomic import check_output
 from ..pipeline import MERGE_RULES, STEINER_Z, BuildOptions, build_tin
 from . import grid as grid_cli
-from .common import CliError, Log, add_output_flags
+from .common import CliError, Log, add_output_flags, need_module, reserve_outputs
 
 STAGES = ("read", "merge", "snap", "engine", "check", "z", "domain", "write")
 
@@ -230,8 +231,35 @@ def input_paths(args: argparse.Namespace) -> list[Path]:
     return [parse_spec(s)[0] for s in specs]
 
 
+def check_outputs(args: argparse.Namespace, inputs: list[Path]) -> list[Path]:
+    """Every output of ``args`` checked (format, directory, inputs, existing, modules)
+    and reserved, before anything is read; returns every file the build may write."""
+    from ..io import writers
+
+    targets: list[Path] = []
+    for out in args.output:
+        fmt = writers.format_for(out)
+        for module in writers.MODULES[fmt]:
+            need_module(module, f"writing {out}")
+        files = writers.output_files(out, fmt)
+        main = writers.output_paths(out, fmt)
+        for part in files:
+            if part not in main:
+                check_output(part, inputs, args.overwrite)
+        targets += main
+    targets += grid_cli.dem_outputs(args)
+    if args.report_html:
+        from ..products.report import check_report_output
+
+        if args.report_html.suffix.lower() not in (".html", ".htm"):
+            raise CliError(f"{args.report_html}: --report-html writes HTML: give it a .html name")
+        check_report_output(args.report_html, inputs, args.overwrite)
+        targets.append(args.report_html)
+    parts = [p for out in args.output for p in writers.output_files(out) if p not in targets]
+    return reserve_outputs(args, inputs, targets) + parts
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    from ..io.atomic import check_output
     from ..io.crs import geodesic_summary
     from ..io.writers import write_tin
 
@@ -240,19 +268,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     log = Log(args.quiet, stages)
     inputs = input_paths(args)
     # Refuse bad outputs before the work, not after.
-    for out in args.output:
-        check_output(out, inputs, args.overwrite)
-    if args.report_html:
-        from ..products.report import check_report_output
-
-        check_report_output(args.report_html, inputs, args.overwrite)
-    if len(set(map(str, args.output))) != len(args.output):
-        raise CliError("the same output is given twice")
     grid_cli.check_dem(args, inputs)
+    check_outputs(args, inputs)
 
     log.progress("read", 0.0)
     survey = read_survey(args)
     log.progress("read", 1.0)
+    grid_cli.check_dem_survey(args, survey.crs, survey.vertical_datum)
     options = BuildOptions(
         merge_tolerance=args.merge_tolerance,
         merge_rule=args.merge_rule,
@@ -268,12 +290,20 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     # latitude; they need only the survey, so they run on the second core meanwhile.
     with ThreadPoolExecutor(max_workers=1) as pool:
         geodesic = pool.submit(geodesic_summary, survey)
-        surface = build_tin(survey, options, progress=log.progress)
+        try:
+            surface = build_tin(survey, options, progress=log.progress)
+        except BaseException:
+            geodesic.cancel()
+            raise
+        if surface.report["soundings_outside_domain"]:
+            log.warning(surface.report["notes"][-1])
+        # The last check that needs the TIN, before any of it is written.
+        grid_cli.check_dem_grid(args, surface)
 
         log.progress("write", 0.0)
         write_started = time.perf_counter()
         for out in args.output:
-            write_tin(surface, out, overwrite=args.overwrite)
+            write_tin(surface, out, overwrite=args.overwrite, inputs=inputs)
         log.progress("write", 1.0)
         write_seconds = time.perf_counter() - write_started
         geodesic_figures = geodesic.result()

@@ -1,13 +1,23 @@
-"""What every subcommand shares: the one-line error, logging, progress and JSON output."""
+"""What every subcommand shares: the one-line error, logging, progress, JSON output, and
+the check of every output before the work starts."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib
 import json
 import sys
 import time
+import warnings
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
+
+#: How to get the optional modules the I/O needs (``pyproject.toml``'s ``io`` extra).
+IO_EXTRA = 'pip install "tin-refine[io]"'
+#: Modules of the ``io`` extra, by the name they are imported as.
+IO_MODULES = ("pyogrio", "pyarrow", "shapely", "pyproj", "matplotlib", "rasterio", "h5py")
 
 
 class CliError(Exception):
@@ -44,6 +54,10 @@ class Log:
         if not self.quiet:
             print(f"tin-refine: {message}", file=sys.stderr)
 
+    def warning(self, message: str) -> None:
+        if not self.quiet:
+            print(f"tin-refine: warning: {message}", file=sys.stderr)
+
     def progress(self, stage: str, fraction: float) -> None:
         if self.quiet:
             return
@@ -65,19 +79,79 @@ class Log:
         return f"tin-refine: [{'#' * filled}{'.' * (width - filled)}] {stage:<7}"
 
 
-def emit_summary(args: argparse.Namespace, summary: dict[str, Any]) -> None:
-    text = json.dumps(summary, indent=2, default=_json_default)
+def summary_json(summary: dict[str, Any]) -> str:
+    return json.dumps(summary, indent=2, default=_json_default)
+
+
+def write_report(args: argparse.Namespace, summary: dict[str, Any]) -> None:
+    """``--report``: the JSON summary, written under the output rule like every output."""
     if getattr(args, "report", None):
-        write_text_atomic(args.report, text + "\n", overwrite=True)
-    if getattr(args, "json", False):
-        print(text)
+        write_text_atomic(args.report, summary_json(summary) + "\n", overwrite=args.overwrite)
 
 
 def write_text_atomic(path: Path, text: str, *, overwrite: bool) -> None:
     from ..io.atomic import atomic_path
 
     with atomic_path(path, overwrite=overwrite) as tmp:
-        tmp.write_text(text)
+        tmp.write_text(text, encoding="utf-8")
+
+
+def reserve_outputs(
+    args: argparse.Namespace, inputs: Iterable[Path], targets: Iterable[Path]
+) -> list[Path]:
+    """Checks every file the command will write (and ``--report``) before any work and,
+    in the CLI, locks them for this run (:mod:`tin_refine.io.atomic`); returns them."""
+    from ..io.atomic import OutputRun, current_run
+
+    outputs = list(targets)
+    report = getattr(args, "report", None)
+    if report is not None:
+        if Path(report).suffix.lower() != ".json":
+            raise CliError(f"{report}: --report writes JSON: give it a .json name")
+        outputs.append(Path(report))
+    run = current_run() or OutputRun()  # outside the CLI: the checks, no locks kept
+    inputs = list(inputs)
+    for target in outputs:
+        run.reserve(target, inputs, args.overwrite)
+    if current_run() is None:
+        run.close()
+    return outputs
+
+
+def need_module(name: str, purpose: str) -> None:
+    """Refuses, before any work, a command whose output needs a module not installed."""
+    try:
+        importlib.import_module(name)
+    except ImportError:
+        raise CliError(missing_module_message(name, purpose)) from None
+
+
+def missing_module_message(name: str, purpose: str | None = None) -> str:
+    what = f"{purpose} needs" if purpose else "this needs"
+    hint = IO_EXTRA if name in IO_MODULES else f"pip install {name}"
+    return f"{what} the Python package {name!r}, which is not installed: {hint}"
+
+
+def one_line(text: str) -> str:
+    """Messages go on one line: native libraries put newlines in theirs."""
+    return " ".join(text.split())
+
+
+@contextlib.contextmanager
+def warnings_as_lines(quiet: bool) -> Iterator[None]:
+    """Python warnings from numpy, shapely, ... as one ``tin-refine: warning:`` line each
+    (none with ``-q``), not as the file, line and source text Python prints."""
+    previous = warnings.showwarning
+
+    def show(message: Any, category: Any, filename: str, lineno: int, file=None, line=None):
+        if not quiet:
+            print(f"tin-refine: warning: {one_line(str(message))}", file=sys.stderr)
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = previous
 
 
 def _json_default(value: Any) -> Any:

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ..io.read_tin import read_tin
-from .common import Log, add_output_flags
+from .common import CliError, Log, add_output_flags, need_module, reserve_outputs
 
 STAGES = ("read", "contours", "areas", "write")
 
@@ -71,12 +71,14 @@ def done(args: argparse.Namespace, summary: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    from ..io.atomic import check_output
     from ..products import contours as products
 
     started = time.perf_counter()
     log = Log(args.quiet, STAGES)
-    check_output(args.output, [args.tin], args.overwrite)
+    if args.output.suffix.lower() != ".gpkg":
+        raise CliError(f"{args.output}: contours are written as a GeoPackage: give it a .gpkg name")
+    need_module("pyogrio", f"writing {args.output}")
+    reserve_outputs(args, [args.tin], [args.output])
     timings: dict[str, float] = {}
 
     def stage(name: str, work):

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .common import CliError, Log, add_output_flags
+from .common import CliError, Log, add_output_flags, need_module, reserve_outputs
 
 FORMAT_CHOICES = ("tif", "cog", "bag", "s102", "nc")
 S44_CHOICES = ("exclusive", "special", "1a", "1b", "2")
@@ -83,10 +83,20 @@ def _bounds(values: list[str] | None) -> tuple[float, ...] | None:
         raise CliError(f"--bounds needs four numbers, got {' '.join(values)}") from None
 
 
-def check_outputs(output: Path, fmt: str | None, inputs: list[Path], overwrite: bool) -> str:
-    from ..products.rasters import check_grid_outputs
+#: Modules each raster format's writer needs beyond numpy.
+_MODULES = {"tif": ("rasterio",), "cog": ("rasterio",), "bag": ("rasterio",), "s102": ("h5py",),
+            "nc": ()}  # fmt: skip
 
-    return check_grid_outputs(output, fmt, inputs, overwrite)
+
+def raster_outputs(output: Path, fmt: str | None) -> tuple[str, list[Path]]:
+    """The format of ``output`` and every file its writer makes; refuses an unknown
+    extension and a writer whose module is not installed."""
+    from ..products.rasters import grid_format, output_paths
+
+    fmt = grid_format(output, fmt)
+    for module in _MODULES[fmt]:
+        need_module(module, f"writing {output}")
+    return fmt, output_paths(output, fmt)
 
 
 def grid_and_write(
@@ -152,7 +162,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if not args.tin.exists():
         raise CliError(f"{args.tin}: no such file")
     inputs = [args.tin] + ([args.template] if args.template else [])
-    check_outputs(args.output, args.format, inputs, args.overwrite)
+    _, files = raster_outputs(args.output, args.format)
+    reserve_outputs(args, inputs, files)
     started = time.perf_counter()
     log.progress("read", 0.0)
     surface = read_tin(args.tin)
@@ -194,7 +205,7 @@ def add_dem_options(p: argparse.ArgumentParser) -> None:
 
 
 def check_dem(args: argparse.Namespace, inputs: list[Path]) -> None:
-    """Refuse a bad ``--dem``/``--cell`` before the build starts."""
+    """Refuse a bad ``--dem``/``--cell`` pairing before the build starts."""
     if args.dem is None:
         if args.cell is not None:
             raise CliError("--cell needs --dem")
@@ -202,9 +213,44 @@ def check_dem(args: argparse.Namespace, inputs: list[Path]) -> None:
     if args.cell is None:
         raise CliError("--dem needs --cell")
     parse_cell(args.cell)
-    check_outputs(args.dem, None, inputs, args.overwrite)
-    if args.dem in getattr(args, "output", []):
-        raise CliError(f"{args.dem}: given both as --dem and as -o")
+
+
+def dem_outputs(args: argparse.Namespace) -> list[Path]:
+    """The files ``--dem`` makes (none without it), for the reservation of every output."""
+    if args.dem is None:
+        return []
+    return raster_outputs(args.dem, None)[1]
+
+
+def check_dem_survey(args: argparse.Namespace, crs: str | None, datum: str | None) -> None:
+    """What the ``--dem`` format needs of the survey (a CRS; S-102: WGS 84 / UTM and a
+    vertical datum from the S-100 list), checked once the inputs are read."""
+    if args.dem is None:
+        return
+    from ..products.rasters import grid_format, s100_vertical_datum, utm_epsg
+
+    fmt = grid_format(args.dem)
+    try:
+        if fmt == "s102":
+            utm_epsg(crs)
+            s100_vertical_datum(datum)
+        elif fmt == "bag" and not crs:
+            raise CliError("a BAG needs a CRS; the survey has none")
+    except (CliError, ValueError, OSError) as exc:
+        raise CliError(f"{args.dem}: {exc}") from None
+
+
+def check_dem_grid(args: argparse.Namespace, surface) -> None:
+    """The ``--dem`` grid's size from ``--cell`` and the TIN's extent, before the TIN is
+    written (a typo in ``--cell`` fails here, not after the TIN is on disk)."""
+    if args.dem is None:
+        return
+    from ..products.grid import grid_geometry
+
+    try:
+        grid_geometry(surface, parse_cell(args.cell), None)
+    except ValueError as exc:
+        raise CliError(f"{args.dem}: {exc}") from None
 
 
 def write_dem(surface, args: argparse.Namespace, inputs: list[Path]) -> dict[str, Any] | None:

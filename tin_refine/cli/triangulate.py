@@ -4,16 +4,17 @@ from __future__ import annotations
 
 import argparse
 import time
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .. import api
-from ..io.atomic import atomic_path, check_output
+from ..io.atomic import atomic_path
 from ..quality import quality as tin_quality
 from ..validation import validate
-from .common import CliError, add_output_flags
+from .common import CliError, add_output_flags, reserve_outputs
 
 
 def add_parser(sub: Any) -> None:
@@ -52,6 +53,8 @@ def done(args: argparse.Namespace, summary: dict[str, Any]) -> str:
 def _load_npz(path: Path) -> dict[str, np.ndarray]:
     if not path.exists():
         raise CliError(f"{path}: no such file")
+    if not zipfile.is_zipfile(path):  # np.load would take it for a pickle or a bare .npy
+        raise CliError(f"{path}: not an .npz file (numpy.savez writes one)")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
@@ -62,16 +65,17 @@ def _load_npz(path: Path) -> dict[str, np.ndarray]:
     return arrays
 
 
-def write_npz_atomic(output: Path, arrays: dict[str, np.ndarray]) -> None:
+def write_npz_atomic(output: Path, arrays: dict[str, np.ndarray], *, overwrite: bool) -> None:
     """Writes ``arrays`` through :func:`~tin_refine.io.atomic.atomic_path`, so a failure
-    never leaves a partial file under the output's name (``run`` has already refused an
-    existing output without ``--overwrite``)."""
-    with atomic_path(output, overwrite=True) as tmp, open(tmp, "wb") as handle:
+    never leaves a partial file under the output's name."""
+    with atomic_path(output, overwrite=overwrite) as tmp, open(tmp, "wb") as handle:
         np.savez_compressed(handle, **arrays)
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    check_output(args.output, [args.input], args.overwrite)
+    if args.output.suffix.lower() != ".npz":
+        raise CliError(f"{args.output}: triangulate writes .npz: give it a .npz name")
+    reserve_outputs(args, [args.input], [args.output])
     data = _load_npz(args.input)
     points, segments = data["points"], data.get("segments")
     started = time.perf_counter()
@@ -108,5 +112,5 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     }
     if "z" in data:
         arrays["input_z"] = np.asarray(data["z"], dtype=np.float64)
-    write_npz_atomic(args.output, arrays)
+    write_npz_atomic(args.output, arrays, overwrite=args.overwrite)
     return summary
