@@ -167,6 +167,11 @@ def build_tin(
 
     # The surface keeps only vertices of water triangles: the soundings it lost are outside.
     soundings_kept = int((surface.source == _SOURCE["sounding"]).sum())
+    if soundings_kept == 0 and len(snd.z):
+        raise SurveyError(
+            f"{_removed_by(survey, opts, domain)}: the domain keeps no sounding: all "
+            f"{_soundings(snd)} are outside it (no TIN is made of the boundary alone)"
+        )
     report = {
         "soundings_read": snd.n_read,
         "soundings_merged": snd.n_merged,
@@ -191,6 +196,8 @@ def build_tin(
         "quality": quality(surface),
         "notes": list(survey.notes),
     }
+    if report["soundings_outside_domain"]:
+        report["notes"].append(_domain_note(survey, opts, report, _soundings(snd)))
     return replace(surface, report=report)
 
 
@@ -369,11 +376,21 @@ def _vertex_z(
 # --- stage 4: domain ------------------------------------------------------------------------
 
 
+# Why a triangle is not in the domain (0: it is), in the order a sounding on the border
+# of two removed triangles is counted: land first.
+_KEPT, _LAND, _OUTSIDE, _MAX_EDGE = 0, 1, 2, 3
+_DROPPED_KEYS = {
+    _LAND: "soundings_removed_land",
+    _OUTSIDE: "soundings_removed_outside_boundary",
+    _MAX_EDGE: "soundings_removed_max_edge",
+}
+
+
 def _domain(survey: Survey, tin: Any, lines: _Constraints, n_snd: int, opts: BuildOptions):
     """Which triangles are water (kept), and the counts for the report."""
     triangles = tin.triangles
     n_tri = len(triangles)
-    keep = np.ones(n_tri, dtype=bool)
+    reason = np.zeros(n_tri, dtype=np.uint8)
     counts: dict[str, int] = {}
     edge_kind = lines.kind[tin.constraint_edge_segment]
     barrier = np.isin(edge_kind, [_KIND[k] for k in _BARRIER_KINDS])
@@ -397,17 +414,88 @@ def _domain(survey: Survey, tin: Any, lines: _Constraints, n_snd: int, opts: Bui
         outside = np.zeros(n_regions, dtype=bool)
         if boundary_layers:
             outside = ~_inside_any(rep, boundary_layers)
-        keep = ~(land | outside)[regions]
+        reason[land[regions]] = _LAND
+        reason[(outside & ~land)[regions]] = _OUTSIDE
         counts["regions"] = n_regions
-        counts["triangles_removed_land"] = int(land[regions].sum())
-        counts["triangles_removed_outside_boundary"] = int((outside & ~land)[regions].sum())
+        counts["triangles_removed_land"] = int((reason == _LAND).sum())
+        counts["triangles_removed_outside_boundary"] = int((reason == _OUTSIDE).sum())
+    keep = reason == _KEPT
     if opts.max_edge is not None and n_tri:
-        before = int(keep.sum())
-        keep = _trim_long_hull_triangles(tin, keep, opts.max_edge)
-        counts["triangles_removed_max_edge"] = before - int(keep.sum())
+        trimmed = _trim_long_hull_triangles(tin, keep, opts.max_edge)
+        reason[keep & ~trimmed] = _MAX_EDGE
+        counts["triangles_removed_max_edge"] = int((keep & ~trimmed).sum())
+        keep = trimmed
+    counts.update(_dropped_soundings(triangles, reason, n_snd, tin.n_vertices))
     if n_tri and not keep.any():
-        raise SurveyError("no water left: every triangle was removed as land or outside")
+        raise SurveyError(
+            f"{_removed_by(survey, opts, counts)}: no water left: every triangle was "
+            "removed as land or outside"
+        )
     return keep, counts
+
+
+def _dropped_soundings(
+    triangles: np.ndarray, reason: np.ndarray, n_snd: int, n_vertices: int
+) -> dict[str, int]:
+    """Soundings no kept triangle uses, by the reason their triangles were removed."""
+    out = dict.fromkeys(_DROPPED_KEYS.values(), 0)
+    if not reason.any():
+        return out
+    counted = np.zeros(n_snd, dtype=bool)
+    used = np.zeros(n_vertices, dtype=bool)
+    for code in (_KEPT, *_DROPPED_KEYS):
+        used[:] = False
+        used[triangles[reason == code].ravel()] = True
+        if code != _KEPT:
+            out[_DROPPED_KEYS[code]] = int((used[:n_snd] & ~counted).sum())
+        counted |= used[:n_snd]
+    return out
+
+
+def _removed_by(survey: Survey, opts: BuildOptions, counts: dict[str, int]) -> str:
+    """The inputs that removed the most soundings (or triangles), as messages name them."""
+    by_kind = {
+        _LAND: ", ".join(ln.source for ln in survey.lines_of("land", "coastline")),
+        _OUTSIDE: ", ".join(ln.source for ln in survey.lines_of("boundary")),
+        _MAX_EDGE: f"max edge {opts.max_edge:g}" if opts.max_edge is not None else "",
+    }
+    triangle_keys = {
+        _LAND: "triangles_removed_land",
+        _OUTSIDE: "triangles_removed_outside_boundary",
+        _MAX_EDGE: "triangles_removed_max_edge",
+    }
+    ranked = sorted(
+        by_kind,
+        key=lambda k: (counts.get(_DROPPED_KEYS[k], 0), counts.get(triangle_keys[k], 0)),
+        reverse=True,
+    )
+    return next((by_kind[k] for k in ranked if by_kind[k]), "the domain")
+
+
+def _soundings(snd: _Soundings) -> str:
+    """What the domain chose from: "7152 soundings (of 7164 read, 12 merged)"."""
+    merged = f" (of {snd.n_read} read, {snd.n_merged} merged)" if snd.n_merged else ""
+    return f"{len(snd.z)} soundings{merged}"
+
+
+def _domain_note(survey: Survey, opts: BuildOptions, report: dict[str, Any], of: str) -> str:
+    """One line: how many soundings the domain left out, and by which input."""
+    causes = [
+        (_LAND, "on land", ", ".join(ln.source for ln in survey.lines_of("land", "coastline"))),
+        (_OUTSIDE, "outside the boundary",
+         ", ".join(ln.source for ln in survey.lines_of("boundary"))),
+        (_MAX_EDGE, "trimmed with long hull triangles",
+         f"max edge {opts.max_edge:g}" if opts.max_edge is not None else ""),
+    ]  # fmt: skip
+    parts = [
+        f"{report[_DROPPED_KEYS[code]]} {what} ({source})"
+        for code, what, source in causes
+        if report.get(_DROPPED_KEYS[code])
+    ]
+    n = report["soundings_outside_domain"]
+    return f"{n} of {of} are outside the domain and not in the TIN" + (
+        ": " + ", ".join(parts) if parts else ""
+    )
 
 
 def _region_representatives(vertices, triangles, regions, n_regions) -> np.ndarray:
