@@ -134,7 +134,10 @@ def geodesic_summary(survey: Survey) -> dict[str, Any]:
     lon, lat = to_lonlat.transform(xy[:, 0], xy[:, 1])
     extent = (float(np.min(lon)), float(np.min(lat)), float(np.max(lon)), float(np.max(lat)))
     soundings = _hull_candidates(np.concatenate([p.xy for p in survey.soundings]))
-    hull = shapely.convex_hull(shapely.multipoints(soundings))
+    # Coordinates far outside any CRS (1e300) overflow in GEOS; the engine refuses them in
+    # one line naming the point, so numpy's warning about it would only be noise.
+    with np.errstate(all="ignore"):
+        hull = shapely.convex_hull(shapely.multipoints(soundings))
     area_of = "convex hull"
     if shapely.get_type_id(hull) != 3:  # Point or LineString: collinear soundings
         hull = shapely.box(*shapely.bounds(hull))

@@ -69,9 +69,15 @@ def open_options(path: Path) -> dict[str, str]:
 
 
 def check_exists(path: Path) -> None:
-    """A one-line SurveyError for a missing input (a directory of shapefiles is fine)."""
+    """A one-line SurveyError for a missing input (a directory of shapefiles is fine),
+    or a Shapefile missing one of the parts it cannot be read without."""
     if not path.exists():
         raise SurveyError(f"{path}: no such file")
+    if path.suffix.lower() == ".shp":
+        for suffix, what in ((".shx", "index"), (".dbf", "attribute table")):
+            if not any(path.with_suffix(s).exists() for s in (suffix, suffix.upper())):
+                part = path.with_suffix(suffix)
+                raise SurveyError(f"{path}: the Shapefile's {what} {part} is missing")
 
 
 def layer_names(path: Path) -> list[str]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -242,15 +243,18 @@ def _parse(text: str, layout: Layout, usecols: tuple[int, int, int], path: Path)
     if layout.decimal_comma:
         text = text.replace(",", ".")
     try:
-        table = np.loadtxt(
-            io.StringIO(text),
-            delimiter=layout.delimiter,
-            comments="#",
-            skiprows=layout.header_line,
-            usecols=usecols,
-            ndmin=2,
-            dtype=np.float64,
-        )
+        with warnings.catch_warnings():
+            # "input contained no data": a header-only file, reported below in one line.
+            warnings.simplefilter("ignore", UserWarning)
+            table = np.loadtxt(
+                io.StringIO(text),
+                delimiter=layout.delimiter,
+                comments="#",
+                skiprows=layout.header_line,
+                usecols=usecols,
+                ndmin=2,
+                dtype=np.float64,
+            )
     except ValueError:
         _report_bad_line(text, layout, usecols, path)
         raise
