@@ -1,9 +1,12 @@
-"""``tin-refine batch JOB.toml``: many surveys, one output each, in worker processes.
+"""``tin-refine batch JOB.toml``: many surveys, each in its own ``tin-refine build`` process.
 
 A job file lists surveys; each takes the options of ``tin-refine build`` with ``-`` written
-``_``, and ``[defaults]`` applies to all. Paths are relative to the job file::
+``_``, and ``[defaults]`` applies to all. Every path in it (soundings, breaklines,
+contours, coastline, boundary, output, dem, report, report_html) is relative to the job
+file's directory::
 
-    jobs = 2                       # worker processes (``--jobs`` overrides)
+    jobs = 2                       # surveys run at once (``--jobs`` overrides)
+    timeout = 3600                 # seconds a survey may run (``--timeout`` overrides)
 
     [defaults]
     merge_tolerance = 0.01
@@ -15,45 +18,84 @@ A job file lists surveys; each takes the options of ``tin-refine build`` with ``
     breaklines = ["harbour.gpkg:breaklines"]
     coastline = ["harbour.gpkg:coastline", "harbour.gpkg:land"]
     output = "out/harbour.gpkg"
+    report = "out/harbour.json"    # that survey's JSON summary (optional)
 
-A failing survey is reported and the others go on; the exit code is 1 if any failed.
+Each survey runs in a fresh process: one that fails, crashes (a signal: SIGSEGV,
+SIGKILL, ...) or runs past its timeout (stopped with SIGTERM, then SIGKILL) is reported
+and the batch goes on with the next. Every survey's result (ok, its error, the crash and
+its signal, the timeout) is printed as it ends and written, with the figures of those that
+succeeded, to JOB.results.json beside the job file (or ``--results PATH``). The exit code
+is 1 if any survey did not succeed. A mistake in the job file itself (an unknown option,
+an output given twice, an output that exists without --overwrite, a missing output
+directory) stops the batch before any survey starts.
 """
 
 from __future__ import annotations
 
 import argparse
-import multiprocessing
+import contextlib
+import io
+import json
 import os
+import signal
+import subprocess
 import sys
+import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
+from collections import deque
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .common import CliError, add_output_flags
+from .common import CliError, add_log_flags, one_line, reserve_outputs, write_text_atomic
+from .signals import held
 
-_PATH_KEYS = ("soundings", "breaklines", "contours", "coastline", "boundary", "output")
-_LIST_KEYS = _PATH_KEYS
+_PATH_KEYS = (
+    "soundings", "breaklines", "contours", "coastline", "boundary", "output", "dem",
+    "report", "report_html",
+)  # fmt: skip
+_LIST_KEYS = ("soundings", "breaklines", "contours", "coastline", "boundary", "output")
 _FLAG_KEYS = ("check", "overwrite")
+#: Keys of a survey entry that are the batch's, not options of ``tin-refine build``.
+_BATCH_KEYS = ("name", "timeout")
+#: Seconds a survey stopped by its timeout gets to remove its temporaries before SIGKILL.
+STOP_GRACE = 5.0
+_POLL = 0.05
 
 
 def add_parser(sub: Any) -> None:
     p = sub.add_parser(
         "batch",
-        help="run many surveys from a TOML job file, in parallel",
+        help="run many surveys from a TOML job file, each in its own process",
         description=__doc__.split("\n\n", 1)[1] if __doc__ else None,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("job", type=Path, help="TOML job file")
-    p.add_argument("-j", "--jobs", type=int, help="worker processes (default: the file's, or 1)")
-    add_output_flags(p)
+    p.add_argument("-j", "--jobs", type=int, help="surveys run at once (default: the file's, or 1)")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        metavar="SECONDS",
+        help="stop a survey running longer than this (default: the file's `timeout`, or none)",
+    )
+    p.add_argument(
+        "--results",
+        "--report",
+        dest="results",
+        type=Path,
+        metavar="PATH",
+        help="JSON file of every survey's result (default: JOB.results.json beside the job)",
+    )
+    p.add_argument("--json", action="store_true", help="print the results to stdout")
+    p.add_argument("--overwrite", action="store_true", help="replace existing outputs")
+    add_log_flags(p)
     p.set_defaults(run=run, done=done)
 
 
 def done(args: argparse.Namespace, summary: dict[str, Any]) -> str:
-    failed = [r["name"] for r in summary["surveys"] if not r["ok"]]
-    text = f"{len(summary['surveys'])} surveys, {len(failed)} failed"
-    return text + (f" ({', '.join(failed)})" if failed else "")
+    bad = [f"{r['name']}: {r['status']}" for r in summary["surveys"] if not r["ok"]]
+    text = f"{len(summary['surveys'])} surveys, {len(bad)} failed"
+    return text + (f" ({'; '.join(bad)})" if bad else "") + f" -> {summary['results']}"
 
 
 def _load(job: Path) -> dict[str, Any]:
@@ -72,9 +114,11 @@ def _load(job: Path) -> dict[str, Any]:
 def survey_argv(
     entry: dict[str, Any], defaults: dict[str, Any], base: Path, where: str
 ) -> list[str]:
-    """The ``tin-refine build`` arguments of one survey entry."""
+    """The ``tin-refine build`` arguments of one survey entry (paths made relative to
+    ``base``, the job file's directory)."""
     merged = {**defaults, **entry}
-    merged.pop("name", None)
+    for key in _BATCH_KEYS:
+        merged.pop(key, None)
     for key in ("soundings", "output"):
         if key not in merged:
             raise CliError(f"{where}: missing {key!r}")
@@ -98,36 +142,37 @@ def survey_argv(
     return argv
 
 
-def _run_one(name: str, argv: list[str]) -> dict[str, Any]:
-    """Runs one survey in a worker; never raises (the failure is the result)."""
-    from ..errors import TinRefineError
-    from . import parser
+@dataclass
+class _Survey:
+    name: str
+    argv: list[str]
+    timeout: float | None
+    outputs: list[Path] = field(default_factory=list)
+    proc: subprocess.Popen | None = None
+    started: float = 0.0
+    stdout: Any = None
+    stderr: Any = None
+    result: dict[str, Any] | None = None
 
-    started = time.perf_counter()
+
+def _timeout(value: Any, where: str) -> float | None:
+    if value is None:
+        return None
     try:
-        args = parser().parse_args([*argv, "--quiet"])
-        summary = args.run(args)
-        return {
-            "name": name,
-            "ok": True,
-            "outputs": summary["outputs"],
-            "soundings_read": summary["soundings_read"],
-            "soundings_merged": summary["soundings_merged"],
-            "steiner_added": summary["steiner_added"],
-            "triangles": summary["triangles"],
-            "seconds": time.perf_counter() - started,
-        }
-    except SystemExit as exc:  # argparse rejected the entry's options
-        error = f"bad options (argparse exit {exc.code})"
-    except (CliError, TinRefineError, ValueError, OSError) as exc:
-        error = str(exc)
-    except Exception as exc:  # noqa: BLE001 - a bug in one survey must not stop the batch
-        error = f"internal error: {type(exc).__name__}: {exc}"
-    return {"name": name, "ok": False, "error": error, "seconds": time.perf_counter() - started}
+        seconds = float(value)
+    except (TypeError, ValueError):
+        raise CliError(f"{where}: timeout must be a number of seconds, got {value!r}") from None
+    if not seconds > 0:
+        raise CliError(f"{where}: timeout must be > 0 seconds, got {value!r}")
+    return seconds
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    job = _load(args.job)
+def _plan(args: argparse.Namespace, job: dict[str, Any]) -> list[_Survey]:
+    """Every survey's build arguments, checked as ``tin-refine build`` checks them
+    (outputs included, and no output shared by two surveys) before any survey runs."""
+    from ..io.atomic import output_run
+    from . import build, parser
+
     base = args.job.resolve().parent
     defaults = dict(job.get("defaults", {}))
     if args.overwrite:
@@ -135,31 +180,206 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     entries = job.get("survey", [])
     if not isinstance(entries, list) or not entries:
         raise CliError(f"{args.job}: no [[survey]] entries")
-    work = []
-    for k, entry in enumerate(entries):
-        name = str(entry.get("name", f"survey {k + 1}"))
-        work.append((name, survey_argv(entry, defaults, base, f"{args.job}: {name}")))
-    n_jobs = args.jobs or int(job.get("jobs", 1))
-    n_jobs = max(1, min(n_jobs, len(work), os.cpu_count() or 1))
-    started = time.perf_counter()
-    if n_jobs == 1:
-        results = [_run_one(name, argv) for name, argv in work]
+    default_timeout = args.timeout if args.timeout is not None else job.get("timeout")
+    surveys = []
+    # One run for all the checks: an output two surveys share is "given twice". Its
+    # locks are released before the surveys start (each takes its own).
+    with output_run():
+        for k, entry in enumerate(entries):
+            name = str(entry.get("name", f"survey {k + 1}"))
+            where = f"{args.job}: {name}"
+            argv = survey_argv(entry, defaults, base, where)
+            timeout = _timeout(entry.get("timeout", default_timeout), where)
+            usage = io.StringIO()
+            try:
+                with contextlib.redirect_stderr(usage):
+                    parsed = parser().parse_args(argv)
+            except SystemExit:
+                lines = usage.getvalue().strip().splitlines()
+                raise CliError(f"{where}: {lines[-1] if lines else 'bad options'}") from None
+            try:
+                build.grid_cli.check_dem(parsed, [])
+                outputs = build.check_outputs(parsed, build.input_paths(parsed))
+            except (CliError, ValueError, OSError) as exc:
+                raise CliError(f"{where}: {exc}") from None
+            surveys.append(_Survey(name, argv, timeout, outputs))
+    return surveys
+
+
+def _start(survey: _Survey) -> None:
+    import tin_refine
+
+    env = dict(os.environ)
+    # The worker imports this very package, wherever it was imported from.
+    package_root = str(Path(tin_refine.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [package_root, env.get("PYTHONPATH")]))
+    survey.stdout = tempfile.TemporaryFile()  # noqa: SIM115 - closed by _read
+    survey.stderr = tempfile.TemporaryFile()  # noqa: SIM115 - closed by _read
+    survey.started = time.perf_counter()
+    survey.proc = subprocess.Popen(
+        [sys.executable, "-m", "tin_refine", *survey.argv, "-q", "--json"],
+        stdin=subprocess.DEVNULL,
+        stdout=survey.stdout,
+        stderr=survey.stderr,
+        env=env,
+    )
+
+
+def _stop(surveys: list[_Survey]) -> None:
+    """SIGTERM to each (a worker removes its temporaries), SIGKILL after the grace."""
+    alive = [s.proc for s in surveys if s.proc is not None and s.proc.poll() is None]
+    for proc in alive:
+        proc.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + STOP_GRACE
+    for proc in alive:
+        try:
+            proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _read(handle: Any) -> str:
+    handle.seek(0)
+    text = handle.read().decode("utf-8", errors="replace")
+    handle.close()
+    return text
+
+
+def _result(survey: _Survey, status: str | None = None) -> dict[str, Any]:
+    """The result of a finished (or stopped) survey."""
+    from ..io.atomic import remove_stale
+
+    proc = survey.proc
+    seconds = time.perf_counter() - survey.started if proc is not None else 0.0
+    out: dict[str, Any] = {"name": survey.name, "ok": False, "seconds": seconds}
+    if proc is None:
+        return {**out, "status": status or "not run", "error": "not run (batch stopped)"}
+    out["pid"] = proc.pid
+    stdout, stderr = _read(survey.stdout), _read(survey.stderr)
+    rc = proc.returncode
+    if rc == 0:
+        try:
+            summary = json.loads(stdout)
+        except ValueError:
+            summary = {}
+        keys = ("outputs", "soundings_read", "soundings_merged", "soundings_outside_domain",
+                "steiner_added", "triangles", "notes")  # fmt: skip
+        out.update(status="ok", ok=True, **{k: summary[k] for k in keys if k in summary})
+    elif status == "timeout":
+        out.update(status="timeout", error=f"timed out after {survey.timeout:g} s (stopped)")
+    elif status == "interrupted":
+        out.update(status="interrupted", error="stopped with the batch")
+    elif rc < 0:
+        name = _signal_name(-rc)
+        out.update(status="crashed", signal=name, error=f"crashed ({name})")
+    elif rc in (130, 143):
+        name = _signal_name(rc - 128)
+        out.update(status="interrupted", signal=name, error=f"interrupted ({name})")
     else:
-        # spawn: a clean interpreter per worker (no forked GDAL state).
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=context) as pool:
-            futures = [pool.submit(_run_one, name, argv) for name, argv in work]
-            results = [f.result() for f in futures]
-    if not args.quiet:
-        for r in results:
-            status = "ok" if r["ok"] else f"FAILED: {r['error']}"
-            print(f"tin-refine: {r['name']}: {status} ({r['seconds']:.2f} s)", file=sys.stderr)
-    failed = sum(not r["ok"] for r in results)
-    return {
-        "job": str(args.job),
-        "jobs": n_jobs,
-        "surveys": results,
-        "failed": failed,
-        "seconds": time.perf_counter() - started,
-        "exit_code": 1 if failed else 0,
-    }
+        out.update(status="error", exit_code=rc, error=_error_line(stderr, rc))
+    if not out["ok"]:
+        for target in survey.outputs:  # what a killed worker could not remove
+            remove_stale(target)
+    return out
+
+
+def _signal_name(number: int) -> str:
+    try:
+        return signal.Signals(number).name
+    except ValueError:
+        return f"signal {number}"
+
+
+def _error_line(stderr: str, rc: int) -> str:
+    lines = [ln.strip() for ln in stderr.splitlines() if ln.strip()]
+    for prefix in ("tin-refine: error: ", "tin-refine: internal error: "):
+        picked = [ln for ln in lines if ln.startswith(prefix)]
+        if picked:
+            text = picked[-1][len(prefix) :]
+            return text if "internal" not in prefix else f"internal error: {text}"
+    return one_line(lines[-1]) if lines else f"exited with code {rc}"
+
+
+def _report(survey: dict[str, Any], quiet: bool) -> None:
+    if quiet:
+        return
+    if survey["ok"]:
+        status = "ok"
+        if survey.get("soundings_outside_domain"):
+            status += f", {survey['soundings_outside_domain']} soundings outside the domain"
+    else:
+        status = f"{survey['status'].upper()}: {survey['error']}"
+    print(f"tin-refine: {survey['name']}: {status} ({survey['seconds']:.2f} s)", file=sys.stderr)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    from ..io.atomic import current_run, signals_deferred
+
+    job = _load(args.job)
+    surveys = _plan(args, job)
+    results_path = args.results or args.job.with_name(args.job.stem + ".results.json")
+    if results_path.suffix.lower() != ".json":
+        raise CliError(f"{results_path}: the results are JSON: give them a .json name")
+    reserve_outputs(args, [args.job], [results_path])
+    n_jobs = args.jobs or int(job.get("jobs", 1))
+    n_jobs = max(1, min(n_jobs, len(surveys), os.cpu_count() or 1))
+    started = time.perf_counter()
+    pending = deque(surveys)
+    running: list[_Survey] = []
+
+    def summary() -> dict[str, Any]:
+        ordered = [s.result or _result(s) for s in surveys]
+        failed = sum(not r["ok"] for r in ordered)
+        return {
+            "job": str(args.job),
+            "results": str(results_path),
+            "jobs": n_jobs,
+            "surveys": ordered,
+            "failed": failed,
+            "seconds": time.perf_counter() - started,
+            "exit_code": 1 if failed else 0,
+        }
+
+    try:
+        while pending or running:
+            while pending and len(running) < n_jobs:
+                with held():  # a worker started is a worker recorded, to be stopped
+                    survey = pending.popleft()
+                    _start(survey)
+                    running.append(survey)
+            time.sleep(_POLL)
+            for survey in list(running):
+                assert survey.proc is not None
+                late = (
+                    survey.timeout is not None
+                    and time.perf_counter() - survey.started > survey.timeout
+                )
+                if survey.proc.poll() is None and not late:
+                    continue
+                status = None
+                if survey.proc.poll() is None:
+                    _stop([survey])
+                    status = "timeout"
+                running.remove(survey)
+                survey.result = _result(survey, status)
+                _report(survey.result, args.quiet)
+    except BaseException:
+        # A signal (or a bug) stops the batch: the running surveys are stopped, and the
+        # results so far are written before the exception goes on.
+        with signals_deferred():
+            _stop(running)
+            for survey in running:
+                survey.result = _result(survey, "interrupted")
+            write_text_atomic(results_path, _json(summary()), overwrite=args.overwrite)
+            run_outputs = current_run()
+            if run_outputs is not None:
+                run_outputs.commit()
+        raise
+    final = summary()
+    write_text_atomic(results_path, _json(final), overwrite=args.overwrite)
+    return final
+
+
+def _json(summary: dict[str, Any]) -> str:
+    return json.dumps(summary, indent=2) + "\n"
