@@ -164,6 +164,7 @@ FULL_DISK_CASES = {
     "grid-s102": (["grid", "{tin}", "-o", "{disk}/g.h5", "--cell", "0.5"], ["g.h5"]),
     "grid-netcdf": (["grid", "{tin}", "-o", "{disk}/g.nc", "--cell", "0.5"], ["g.nc", "g_std.nc"]),
     "contours": (["contours", "{tin}", "-o", "{disk}/c.gpkg", "--interval", "1"], ["c.gpkg"]),
+    "triangulate": (["triangulate", "{npz}", "-o", "{disk}/t.npz"], ["t.npz"]),
 }  # fmt: skip
 
 
@@ -181,7 +182,9 @@ def test_full_disk_is_one_line_exit_1_and_leaves_nothing(
     _refill(small_disk, full)
     here = tmp_path / "here"
     here.mkdir()
-    values = {"disk": small_disk, "here": here, "tin": built_tin}
+    npz = tmp_path / "points.npz"
+    np.savez(npz, points=np.random.default_rng(1).uniform(0, 100, (5000, 2)))
+    values = {"disk": small_disk, "here": here, "tin": built_tin, "npz": npz}
     args = [a.format(**values) for a in template]
     proc = cli(*args, "-q")
     assert proc.returncode == 1, proc.stderr

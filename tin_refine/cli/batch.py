@@ -180,7 +180,10 @@ def _plan(args: argparse.Namespace, job: dict[str, Any]) -> list[_Survey]:
     entries = job.get("survey", [])
     if not isinstance(entries, list) or not entries:
         raise CliError(f"{args.job}: no [[survey]] entries")
-    default_timeout = args.timeout if args.timeout is not None else job.get("timeout")
+    # A survey's own timeout, else --timeout, else [defaults]' or the file's.
+    default_timeout = args.timeout
+    if default_timeout is None:
+        default_timeout = defaults.get("timeout", job.get("timeout"))
     surveys = []
     # One run for all the checks: an output two surveys share is "given twice". Its
     # locks are released before the surveys start (each takes its own).

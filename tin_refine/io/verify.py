@@ -284,8 +284,12 @@ class NativeOutput:
             return
         with contextlib.suppress(Exception):
             sys.stderr.flush()
+        try:
+            saved = os.dup(2)
+        except OSError:  # no stderr at all (a daemon): nothing to hold back
+            return
         self._file = tempfile.TemporaryFile()
-        self._saved = os.dup(2)
+        self._saved = saved
         os.dup2(self._file.fileno(), 2)
 
     def __exit__(self, *exc: object) -> None:
