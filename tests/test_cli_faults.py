@@ -168,14 +168,22 @@ FULL_DISK_CASES = {
 }  # fmt: skip
 
 
-@pytest.mark.parametrize("full", [True, False], ids=["filled", "empty"])
-@pytest.mark.parametrize("case", sorted(FULL_DISK_CASES))
+# Every case on a disk filled to the last byte; the 17 MB rasters also on an empty disk,
+# which they fill midway through the write.
+FULL_DISK_RUNS = [(case, True) for case in sorted(FULL_DISK_CASES)] + [
+    (case, False) for case in sorted(FULL_DISK_CASES) if case.startswith(("grid", "build-dem"))
+]
+
+
+@pytest.mark.parametrize(
+    ("case", "full"),
+    FULL_DISK_RUNS,
+    ids=[f"{c}-{'filled' if f else 'empty'}" for c, f in FULL_DISK_RUNS],
+)
 def test_full_disk_is_one_line_exit_1_and_leaves_nothing(
     case, full, small_disk, built_tin, tmp_path
 ):
     template, names = FULL_DISK_CASES[case]
-    if not full and not case.startswith(("grid", "build-dem")):
-        pytest.skip("only the 17 MB rasters fill an empty 5 MB disk")
     pytest.importorskip("rasterio")
     pytest.importorskip("h5py")
     pytest.importorskip("matplotlib")
@@ -361,7 +369,7 @@ def test_header_only_xyz_and_huge_coordinates_give_one_line_no_warning(tmp_path)
     proc = cli("build", huge, "--assume-crs", "EPSG:32618", "-o", tmp_path / "o.gpkg", "-q")
     assert proc.returncode == 1
     line = error_line(proc.stderr)
-    assert "huge.xyz" in line and "1e+300" in line or "1e300" in line, line
+    assert "huge.xyz" in line and "1e300" in line, line
     assert "Warning" not in proc.stderr
 
 
