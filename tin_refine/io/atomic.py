@@ -443,13 +443,11 @@ def _appeared(target: Path) -> OutputError:
 
 
 @contextlib.contextmanager
-def atomic_path(
-    output: str | os.PathLike[str], overwrite: bool = False, *, verify: bool = True
-) -> Iterator[Path]:
+def atomic_path(output: str | os.PathLike[str], overwrite: bool = False) -> Iterator[Path]:
     """Yields a temporary path beside ``output`` for a writer to create; then reads it
-    back (``verify``) and renames it onto ``output`` (in an :class:`OutputRun`: at its
-    commit). On any error or signal the temporary is removed; a write error is raised
-    as one line naming ``output``, not the temporary."""
+    back and renames it onto ``output`` (in an :class:`OutputRun`: at its commit). On
+    any error or signal the temporary is removed; a write error is raised as one line
+    naming ``output``, not the temporary."""
     output = Path(output)
     with _writing(output, overwrite, directory=False) as tmp:
         yield tmp
@@ -528,16 +526,15 @@ def _writing(
             with native:
                 yield tmp
             check_write(output, native.text())
+            # (atomic_files reads back and renames each file of a directory itself.)
             if not directory:
                 with native:
                     verify_output(tmp, output)
+                if run is not None:
+                    run.defer(tmp, output, overwrite)
+                else:
+                    install(tmp, output, overwrite)
             native.replay()
-            if directory:
-                pass  # atomic_files verified and deferred or installed every file
-            elif run is not None:
-                run.defer(tmp, output, overwrite)
-            else:
-                install(tmp, output, overwrite)
         except Exception as exc:
             passes = isinstance(exc, ImportError) or (
                 isinstance(exc, (ValueError, TinRefineError)) and not isinstance(exc, OSError)
