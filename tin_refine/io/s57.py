@@ -14,59 +14,21 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import s57_rules
+from ..s57_rules import VERTICAL_DATUMS  # noqa: F401 - re-exported
 from ..survey import Lines, Points
 
-#: Codes of the S-57 attribute VERDAT, also used by the DSPM fields SDAT and VDAT
-#: (IHO S-57 Appendix A, chapter 2 attribute list).
-VERTICAL_DATUMS = {
-    1: "MLWS",
-    2: "MLLWS",
-    3: "MSL",
-    4: "LLW",
-    5: "MLW",
-    6: "LLWS",
-    7: "AMLWS",
-    8: "ISLW",
-    9: "LWS",
-    10: "ALAT",
-    11: "NLLW",
-    12: "MLLW",
-    13: "LW",
-    14: "AMLW",
-    15: "AMLLW",
-    16: "MHW",
-    17: "MHWS",
-    18: "HW",
-    19: "AMSL",
-    20: "HWS",
-    21: "MHHW",
-    22: "ESLW",
-    23: "LAT",
-    24: "local datum",
-    25: "IGLD 1985",
-    26: "MWL",
-    27: "LLWLT",
-    28: "HHWLT",
-    29: "NHHW",
-    30: "HAT",
-}
-
-#: What :func:`read_chart` reads: S-57 object class → (line kind or "soundings", Z field).
-#: Soundings and contours carry depths (z = -depth); the coastline, land and dredged-area
-#: outlines are 2-D (Z NaN: the pipeline gives the coast its Z, the channel edge takes Z
-#: from the surface).
+#: What :func:`read_chart` reads: S-57 object class → (line kind or "soundings", Z field),
+#: from the shared catalogue (:mod:`tin_refine.s57_rules`). Soundings and contours carry
+#: depths (z = -depth); the coastline, land and dredged-area outlines are 2-D (Z NaN: the
+#: pipeline gives the coast its Z, the channel edge takes Z from the surface).
 CHART_LAYERS = {
-    "SOUNDG": ("soundings", "DEPTH"),
-    "DEPCNT": ("contour", "VALDCO"),
-    "COALNE": ("coastline", None),
-    "LNDARE": ("land", None),
-    "DRGARE": ("breakline", None),
-}
+    name: ("soundings" if name == "SOUNDG" else s57_rules.CATALOGUE[name].role,
+           "DEPTH" if name == "SOUNDG" else s57_rules.CATALOGUE[name].z_field)
+    for name in ("SOUNDG", "DEPCNT", "COALNE", "LNDARE", "DRGARE")
+}  # fmt: skip
 
-# SPLIT_MULTIPOINT gives one feature per sounding; ADD_SOUNDG_DEPTH adds its depth field.
-# RETURN_LINKAGES off and UPDATES=APPLY are the defaults; updates .001… beside the .000
-# are applied by GDAL.
-S57_OPTIONS = "SPLIT_MULTIPOINT=ON,ADD_SOUNDG_DEPTH=ON"
+S57_OPTIONS = ",".join(f"{k}={v}" for k, v in s57_rules.OPEN_OPTIONS.items())
 
 
 @dataclass(frozen=True)
@@ -161,11 +123,7 @@ def _chart_datums(path: str, _mtime: int) -> tuple[tuple[str, str | None], ...]:
     def code(name: str) -> str | None:
         if name not in fields or len(data[fields.index(name)]) == 0:
             return None
-        value = data[fields.index(name)][0]
-        try:
-            return VERTICAL_DATUMS.get(int(value), f"S-57 datum {int(value)}")
-        except (TypeError, ValueError):
-            return None
+        return s57_rules.datum_name(data[fields.index(name)][0])
 
     return (("sounding_datum", code("DSPM_SDAT")), ("vertical_datum", code("DSPM_VDAT")))
 
@@ -178,7 +136,7 @@ def vertical_datum(path: str | Path) -> str | None:
     datum of every Z read from a cell; VDAT is the fallback when SDAT is absent.
     """
     datums = chart_datums(path)
-    return datums["sounding_datum"] or datums["vertical_datum"]
+    return s57_rules.chart_datum(datums["sounding_datum"], datums["vertical_datum"])
 
 
 def read_chart(
