@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from . import api, kernels
+from . import api, coast_closure, kernels
 from .errors import InputError, SurveyError, TinRefineError
 from .quality import quality
 from .survey import LINE_KINDS, VERTEX_SOURCES, Lines, SurfaceTin, Survey
@@ -41,6 +41,8 @@ _KIND = {name: code for code, name in enumerate(LINE_KINDS)}
 _SOURCE = {name: code for code, name in enumerate(VERTEX_SOURCES)}
 # Lines whose edges separate water from land (the flood fill does not cross them).
 _BARRIER_KINDS = ("coastline", "land", "boundary")
+# Lines that are no constraints: a survey's coverage only decides which soundings it beats.
+_NOT_CONSTRAINTS = ("coverage",)
 # Which vertex source a line kind gives its vertices.
 _SOURCE_OF_KIND = {
     "breakline": "breakline",
@@ -110,6 +112,12 @@ class _Soundings:
     z: np.ndarray
     n_read: int
     n_merged: int
+    source: np.ndarray  # (N,) uint8 vertex source: sounding or hazard
+    contributor: np.ndarray  # (N,) int32 index into the build's contributors
+    n_hazards_read: int = 0
+    n_superseded: int = 0
+    superseded_by_input: dict[str, int] | None = None
+    coverage_notes: list[str] | None = None
 
 
 @dataclass
@@ -123,6 +131,9 @@ class _Constraints:
     kind: np.ndarray  # (M,) uint8 line kind
     n_snapped: int
     n_zero_length: int
+    contributor: np.ndarray  # (L,) int32 the line input of each new vertex
+    segment_contributor: np.ndarray  # (M,) int32 the line input of each segment
+    closure: coast_closure.Closure | None = None
 
 
 def build_tin(
@@ -158,11 +169,14 @@ def build_tin(
                 lambda: validate(tin, points, lines.segments, raise_on_error=True).is_valid,
             )
         z, source = stage.run("z", lambda: _vertex_z(tin, snd, lines, opts, line_z.result()))
+        contributor = _vertex_contributor(tin, snd, lines)
     # The engine keeps its freed blocks for a next call, but here numpy and the writer come
     # next: held, they raised the peak of a 1e6-sounding build from 570 to 706 MB.
     api.release_memory()
-    keep, domain = stage.run("domain", lambda: _domain(survey, tin, lines, len(snd.z), opts))
-    surface = _compact(survey, tin, z, source, lines, keep)
+    keep, domain, open_ends = stage.run(
+        "domain", lambda: _domain(survey, tin, lines, len(snd.z), opts)
+    )
+    surface = _compact(survey, tin, z, source, lines, keep, contributor)
     timings["total"] = time.perf_counter() - total_start
 
     # The surface keeps only vertices of water triangles: the soundings it lost are outside.
@@ -172,9 +186,17 @@ def build_tin(
             f"{_removed_by(survey, opts, domain)}: the domain keeps no sounding: all "
             f"{_soundings(snd)} are outside it (no TIN is made of the boundary alone)"
         )
+    n_hazards = int((surface.source == _SOURCE["hazard"]).sum())
     report = {
         "soundings_read": snd.n_read,
         "soundings_merged": snd.n_merged,
+        "hazards_read": snd.n_hazards_read,
+        "hazards": n_hazards,
+        "soundings_superseded": snd.n_superseded,
+        "superseded_by_input": dict(snd.superseded_by_input or {}),
+        "contributors": list(surface.contributors),
+        "coastline_ends_closed": 0 if lines.closure is None else len(lines.closure.closed),
+        "coastline_open_ends": open_ends,
         "soundings_outside_domain": len(snd.z) - soundings_kept,
         "merge_tolerance": opts.merge_tolerance,
         "merge_rule": opts.merge_rule,
@@ -196,43 +218,173 @@ def build_tin(
         "quality": quality(surface),
         "notes": list(survey.notes),
     }
+    report["notes"] += list(snd.coverage_notes or [])
+    if snd.n_superseded:
+        listed = ", ".join(f"{n} of {src}" for src, n in report["superseded_by_input"].items())
+        report["notes"].append(
+            f"{snd.n_superseded} soundings superseded by a higher-priority survey's coverage "
+            f"({listed})"
+        )
+    if report["coastline_ends_closed"]:
+        report["notes"].append(
+            f"{report['coastline_ends_closed']} open coastline ends near the data's extent "
+            f"({lines.closure.extent}) closed along it"
+        )
+    if open_ends:
+        report["warnings"] = [_open_ends_warning(open_ends, survey.crs)]
+        report["notes"].append(report["warnings"][0])
     if report["soundings_outside_domain"]:
         report["notes"].append(_domain_note(survey, opts, report, _soundings(snd)))
     return replace(surface, report=report)
 
 
+def _open_ends_warning(open_ends: list[dict[str, float]], crs: str | None) -> str:
+    """One line for every coastline end left open well inside the data."""
+    first = open_ends[0]
+    others = f" and {len(open_ends) - 1} more" if len(open_ends) > 1 else ""
+    area = sum(e["ambiguous_area"] for e in open_ends)
+    return (
+        f"coastline open well inside the data at ({first['x']:.2f}, {first['y']:.2f})"
+        f"{others} ({crs or 'working CRS'}; {first['distance_to_extent']:.1f} m from the "
+        f"extent): land and water meet around it, so {area:.0f} m² around it is taken as "
+        "water (close the coastline, or give land polygons or a boundary)"
+    )
+
+
 # --- stage 1: soundings and lines ---------------------------------------------------------
+
+
+def contributors_of(survey: Survey) -> tuple[str, ...]:
+    """The names of the build's inputs, as ``SurfaceTin.contributors`` lists them: every
+    sounding input (its ``contributor`` or ``source``), then every line input, each once."""
+    names = [p.contributor or p.source for p in survey.soundings]
+    names += [ln.source for ln in survey.lines if ln.kind not in _NOT_CONSTRAINTS]
+    return tuple(dict.fromkeys(names))
 
 
 def _merge_soundings(survey: Survey, opts: BuildOptions) -> _Soundings:
     if not survey.soundings or survey.n_soundings == 0:
         raise SurveyError("no soundings: the survey needs at least three soundings")
-    xy = np.concatenate([np.asarray(p.xy, dtype=np.float64) for p in survey.soundings])
-    z = np.concatenate([np.asarray(p.z, dtype=np.float64) for p in survey.soundings])
+    names = contributors_of(survey)
+    inputs = survey.soundings
+    counts = [len(p) for p in inputs]
+    xy = np.concatenate([np.asarray(p.xy, dtype=np.float64) for p in inputs])
+    z = np.concatenate([np.asarray(p.z, dtype=np.float64) for p in inputs])
+    owner = np.repeat(np.arange(len(inputs)), counts)
+    hazard = np.repeat([p.hazard for p in inputs], counts).astype(bool)
+    n_read = len(z)
+    superseded, by_input, coverage_notes = _superseded(survey, xy, owner, hazard)
+    if superseded.any():
+        keep = ~superseded
+        xy, z, owner, hazard = xy[keep], z[keep], owner[keep], hazard[keep]
     n = len(z)
     # Only soundings with another within the tolerance can merge (kernels.crowded): the
     # leader clustering runs on those alone, which for survey data is a handful.
     order = np.flatnonzero(kernels.crowded(xy, opts.merge_tolerance))
-    # Leaders are created in this order, so the first of a cluster in it survives.
+    # Leaders are created in this order, so the first of a cluster in it survives: hazards
+    # first (shoalest first), so that a hazard is never merged away, then by the rule.
     if opts.merge_rule == "shoal":
         order = order[np.argsort(-z[order], kind="stable")]
     elif opts.merge_rule == "deep":
         order = order[np.argsort(z[order], kind="stable")]
+    if hazard[order].any():
+        by_depth = order[np.argsort(-z[order], kind="stable")]
+        order = np.concatenate([by_depth[hazard[by_depth]], order[~hazard[order]]])
     leader_sorted = kernels.merge_close(np.ascontiguousarray(xy[order]), opts.merge_tolerance)
     cluster_of = np.arange(n)
     cluster_of[order] = order[leader_sorted]  # leader of each point, as an original index
     leaders = np.flatnonzero(cluster_of == np.arange(n))  # kept, in input order
     kept_z = z[leaders]
+    slot = np.searchsorted(leaders, cluster_of)
     if opts.merge_rule == "mean":
-        slot = np.searchsorted(leaders, cluster_of)
         sums = np.bincount(slot, weights=z, minlength=len(leaders))
-        counts = np.bincount(slot, minlength=len(leaders))
-        kept_z = sums / counts
-    return _Soundings(xy[leaders], kept_z, n, n - len(leaders))
+        members = np.bincount(slot, minlength=len(leaders))
+        kept_z = sums / members
+    elif hazard.any():
+        # With hazards leading, the rule's value is the cluster's extreme (or its first).
+        if opts.merge_rule == "shoal":
+            np.maximum.at(kept_z, slot, z)
+        elif opts.merge_rule == "deep":
+            np.minimum.at(kept_z, slot, z)
+        else:  # first: the member earliest in input order
+            first = np.full(len(leaders), n, dtype=np.int64)
+            np.minimum.at(first, slot, np.arange(n))
+            kept_z = z[first]
+    source = np.full(len(leaders), _SOURCE["sounding"], np.uint8)
+    if hazard.any():
+        # A merge never makes a hazard deeper: its cluster keeps at least its least depth.
+        kept_hazard = hazard[leaders]
+        kept_z = np.where(kept_hazard, np.maximum(kept_z, z[leaders]), kept_z)
+        source[kept_hazard] = _SOURCE["hazard"]
+    index_of = {name: k for k, name in enumerate(names)}
+    contributor_of_input = np.array(
+        [index_of[p.contributor or p.source] for p in inputs], dtype=np.int32
+    )
+    return _Soundings(
+        xy[leaders],
+        kept_z,
+        n_read,
+        n - len(leaders),
+        source,
+        contributor_of_input[owner[leaders]],
+        int(hazard.sum()),
+        int(superseded.sum()),
+        by_input,
+        coverage_notes,
+    )
+
+
+def _superseded(
+    survey: Survey, xy: np.ndarray, owner: np.ndarray, hazard: np.ndarray
+) -> tuple[np.ndarray, dict[str, int], list[str]]:
+    """Which soundings a higher-priority survey's coverage supersedes, how many of each
+    input, and notes on coverages taken as the soundings' hull.
+
+    Within the coverage of the surveys of priority P (their ``coverage`` rings, else the
+    convex hull of their soundings), every sounding of a lower priority is dropped, as a
+    chart compilation takes the better survey where it has one. Hazards are never dropped:
+    a charted danger stays until a survey that covers it is given as hazard-free by its
+    own hazards input.
+    """
+    inputs = survey.soundings
+    dropped = np.zeros(len(xy), dtype=bool)
+    priorities = sorted({p.priority for p in inputs if not p.hazard})
+    if len(priorities) < 2:
+        return dropped, {}, []
+    priority = np.array([p.priority for p in inputs])[owner]
+    notes = []
+    for level in priorities[1:]:
+        lower = ~dropped & ~hazard & (priority < level)
+        if not lower.any():
+            continue
+        rings = [ln for ln in survey.lines_of("coverage") if ln.priority == level]
+        if not rings:
+            mine = ~hazard & (priority == level)
+            hull = coast_closure.convex_hull(xy[mine])
+            if len(hull) < 3:
+                continue
+            ring = np.vstack([hull, hull[:1]])
+            rings = [
+                Lines(ring, np.full(len(ring), np.nan), np.array([0, len(ring)]),
+                      np.zeros(1, np.int64), "coverage", f"priority {level}")
+            ]  # fmt: skip
+            sources = ", ".join(p.source for p in inputs if p.priority == level and not p.hazard)
+            notes.append(
+                f"coverage of priority {level} ({sources}): the convex hull of its soundings "
+                "(give --coverage FILE@PRIORITY for its real limit)"
+            )
+        candidates = np.flatnonzero(lower)
+        dropped[candidates[_inside_any(xy[candidates], rings)]] = True
+    by_input: dict[str, int] = {}
+    for k in np.unique(owner[dropped]):
+        by_input[inputs[int(k)].source] = int((owner[dropped] == k).sum())
+    return dropped, by_input, notes
 
 
 def _collect_lines(survey: Survey, snd: _Soundings, opts: BuildOptions) -> _Constraints:
-    layers = [line for line in survey.lines if line.n_parts > 0]
+    layers = [
+        line for line in survey.lines if line.n_parts > 0 and line.kind not in _NOT_CONSTRAINTS
+    ]
     n_snd = len(snd.z)
     if not layers:
         empty = np.empty((0, 2))
@@ -244,10 +396,15 @@ def _collect_lines(survey: Survey, snd: _Soundings, opts: BuildOptions) -> _Cons
             np.empty(0, np.uint8),
             0,
             0,
+            np.empty(0, np.int32),
+            np.empty(0, np.int32),
         )
+    names = {name: k for k, name in enumerate(contributors_of(survey))}
+    layer_contributor = np.array([names[ln.source] for ln in layers], dtype=np.int32)
     xy = np.concatenate([np.asarray(ln.xy, dtype=np.float64) for ln in layers])
     z = np.concatenate([np.asarray(ln.z, dtype=np.float64) for ln in layers])
     kind = np.concatenate([np.full(len(ln.xy), _KIND[ln.kind], np.uint8) for ln in layers])
+    vertex_layer = np.repeat(np.arange(len(layers)), [len(ln.xy) for ln in layers])
     tol = opts.merge_tolerance
 
     # A line vertex within the tolerance of a sounding becomes that sounding.
@@ -274,6 +431,7 @@ def _collect_lines(survey: Survey, snd: _Soundings, opts: BuildOptions) -> _Cons
     has_z = ~np.isnan(z[members])
     first_z = np.unique(member_slot[has_z], return_index=True)
     kept_z[first_z[0]] = z[members[has_z][first_z[1]]]
+    kept_contributor = layer_contributor[vertex_layer[free[kept]]]
     coast = np.isin(kind[members], [_KIND["coastline"], _KIND["land"]])
     coast_slots = np.unique(member_slot[coast])
     still_nan = coast_slots[np.isnan(kept_z[coast_slots])]
@@ -283,9 +441,9 @@ def _collect_lines(survey: Survey, snd: _Soundings, opts: BuildOptions) -> _Cons
         kinds = [_KIND[k] for k, src in _SOURCE_OF_KIND.items() if src == name]
         kept_source[np.unique(member_slot[np.isin(kind[members], kinds)])] = _SOURCE[name]
 
-    segments, seg_kind = [], []
+    segments, seg_kind, seg_layer = [], [], []
     offset = 0
-    for ln in layers:
+    for k, ln in enumerate(layers):
         parts = np.asarray(ln.parts, dtype=np.int64)
         idx = index[offset : offset + len(ln.xy)]
         starts = np.arange(parts[0], parts[-1] - 1)
@@ -296,11 +454,13 @@ def _collect_lines(survey: Survey, snd: _Soundings, opts: BuildOptions) -> _Cons
         starts = starts[~is_last[starts]]
         segments.append(np.stack([idx[starts], idx[starts + 1]], axis=1))
         seg_kind.append(np.full(len(starts), _KIND[ln.kind], np.uint8))
+        seg_layer.append(np.full(len(starts), layer_contributor[k], np.int32))
         offset += len(ln.xy)
     segs = np.concatenate(segments)
     kinds = np.concatenate(seg_kind)
+    seg_contributor = np.concatenate(seg_layer)
     nonzero = segs[:, 0] != segs[:, 1]
-    return _Constraints(
+    out = _Constraints(
         kept_xy,
         kept_z,
         kept_source,
@@ -308,6 +468,49 @@ def _collect_lines(survey: Survey, snd: _Soundings, opts: BuildOptions) -> _Cons
         kinds[nonzero],
         int((snapped >= 0).sum()),
         int((~nonzero).sum()),
+        kept_contributor,
+        seg_contributor[nonzero],
+    )
+    return _close_coastlines(snd, out, opts)
+
+
+def _close_coastlines(snd: _Soundings, lines: _Constraints, opts: BuildOptions) -> _Constraints:
+    """Open coastline ends near the extent joined to it (:mod:`tin_refine.coast_closure`),
+    as coastline segments whose new far vertex has the coast's Z."""
+    kinds = lines.kind
+    coast = kinds == _KIND["coastline"]
+    if not coast.any():
+        return lines
+    barrier = np.isin(kinds, [_KIND[k] for k in _BARRIER_KINDS])
+    xy = np.concatenate([snd.xy, lines.xy])
+    closure = coast_closure.close_open_ends(
+        xy,
+        len(snd.z),
+        lines.segments,
+        coast,
+        barrier,
+        kinds == _KIND["boundary"],
+        opts.merge_tolerance,
+    )
+    lines.closure = closure
+    if len(closure.xy) == 0:
+        return lines
+    n_new = len(closure.xy)
+    # The closing segment belongs to the coastline it continues.
+    end_segment = np.full(len(xy), -1, dtype=np.int64)
+    coast_ids = np.flatnonzero(coast)
+    end_segment[lines.segments[coast_ids, 0]] = coast_ids
+    end_segment[lines.segments[coast_ids, 1]] = coast_ids
+    contributor = lines.segment_contributor[end_segment[closure.closed]]
+    return replace(
+        lines,
+        xy=np.concatenate([lines.xy, closure.xy]),
+        z=np.concatenate([lines.z, np.full(n_new, opts.coast_z)]),
+        source=np.concatenate([lines.source, np.full(n_new, _SOURCE["coastline"], np.uint8)]),
+        segments=np.concatenate([lines.segments, closure.segments]),
+        kind=np.concatenate([kinds, np.full(n_new, _KIND["coastline"], np.uint8)]),
+        contributor=np.concatenate([lines.contributor, contributor]),
+        segment_contributor=np.concatenate([lines.segment_contributor, contributor]),
     )
 
 
@@ -353,7 +556,7 @@ def _vertex_z(
     z[:n_snd] = snd.z
     z[n_snd:n_input] = line_z
     source = np.empty(tin.n_vertices, dtype=np.uint8)
-    source[:n_snd] = _SOURCE["sounding"]
+    source[:n_snd] = snd.source
     source[n_snd:n_input] = lines.source
     source[n_input:] = _SOURCE["steiner"]
 
@@ -371,6 +574,18 @@ def _vertex_z(
         # Written so that equal end heights (a depth contour) give exactly that height.
         z[added] = np.where(za == zb, za, za + t * (zb - za))
     return z, source
+
+
+def _vertex_contributor(tin: Any, snd: _Soundings, lines: _Constraints) -> np.ndarray:
+    """The input each vertex came from: the sounding input that won its cluster, the line
+    of a line vertex, the constraint segment a Steiner or crossing point was added on."""
+    n_snd = len(snd.z)
+    out = np.empty(tin.n_vertices, dtype=np.int32)
+    out[:n_snd] = snd.contributor
+    out[n_snd : tin.n_input] = lines.contributor
+    if tin.n_vertices > tin.n_input:
+        out[tin.n_input :] = lines.segment_contributor[tin.added_vertex_segment]
+    return out
 
 
 # --- stage 4: domain ------------------------------------------------------------------------
@@ -397,6 +612,7 @@ def _domain(survey: Survey, tin: Any, lines: _Constraints, n_snd: int, opts: Bui
     land_layers = survey.lines_of("land")
     coast_layers = survey.lines_of("coastline")
     boundary_layers = survey.lines_of("boundary")
+    open_ends: list[dict[str, float]] = []
     if (land_layers or coast_layers or boundary_layers) and n_tri:
         regions = kernels.triangle_regions(triangles, tin.constraint_edges[barrier])
         n_regions = int(regions.max()) + 1
@@ -416,6 +632,8 @@ def _domain(survey: Survey, tin: Any, lines: _Constraints, n_snd: int, opts: Bui
             outside = ~_inside_any(rep, boundary_layers)
         reason[land[regions]] = _LAND
         reason[(outside & ~land)[regions]] = _OUTSIDE
+        if lines.closure is not None and len(lines.closure.open_ends):
+            open_ends = _open_end_regions(tin, regions, reason, lines.closure)
         counts["regions"] = n_regions
         counts["triangles_removed_land"] = int((reason == _LAND).sum())
         counts["triangles_removed_outside_boundary"] = int((reason == _OUTSIDE).sum())
@@ -431,7 +649,34 @@ def _domain(survey: Survey, tin: Any, lines: _Constraints, n_snd: int, opts: Bui
             f"{_removed_by(survey, opts, counts)}: no water left: every triangle was "
             "removed as land or outside"
         )
-    return keep, counts
+    return keep, counts, open_ends
+
+
+def _open_end_regions(tin: Any, regions: np.ndarray, reason: np.ndarray, closure) -> list:
+    """Each coastline end left open: where it is, how far inside the extent, and the area
+    of the region around it kept as water (where land and water could not be told apart)."""
+    p = tin.vertices[tin.triangles]
+    area = 0.5 * np.abs(
+        (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
+        - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0])
+    )
+    region_area = np.bincount(regions[reason == _KEPT], weights=area[reason == _KEPT],
+                              minlength=int(regions.max()) + 1)  # fmt: skip
+    # Input vertex ids are mesh output rows (the engine keeps input rows first).
+    out = []
+    for vertex, distance in zip(closure.open_ends, closure.open_distance):
+        touching = np.flatnonzero((tin.triangles == vertex).any(axis=1))
+        kept_regions = np.unique(regions[touching][reason[touching] == _KEPT])
+        x, y = tin.vertices[vertex]
+        out.append(
+            {
+                "x": float(x),
+                "y": float(y),
+                "distance_to_extent": float(distance),
+                "ambiguous_area": float(region_area[kept_regions].sum()),
+            }
+        )
+    return out
 
 
 def _dropped_soundings(
@@ -601,7 +846,7 @@ def _trim_long_hull_triangles(tin: Any, keep: np.ndarray, max_edge: float) -> np
 # --- output ---------------------------------------------------------------------------------
 
 
-def _compact(survey, tin, z, source, lines: _Constraints, keep) -> SurfaceTin:
+def _compact(survey, tin, z, source, lines: _Constraints, keep, contributor) -> SurfaceTin:
     """Keeps the water triangles and the vertices they use, renumbered in order."""
     triangles = tin.triangles[keep]
     used = np.zeros(tin.n_vertices, dtype=bool)
@@ -624,6 +869,8 @@ def _compact(survey, tin, z, source, lines: _Constraints, keep) -> SurfaceTin:
         constraint_kind=kinds[on_kept].astype(np.uint8),
         crs=survey.crs,
         vertical_datum=survey.vertical_datum,
+        contributor=contributor[used],
+        contributors=contributors_of(survey),
     )
 
 

@@ -14,11 +14,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 #: Kinds of line input. Contours are breaklines that carry their own Z (VALDCO); land and
-#: boundary lines are polygon rings.
-LINE_KINDS = ("breakline", "contour", "coastline", "land", "boundary")
+#: boundary lines are polygon rings; coverage rings say where a survey of some priority
+#: was made (they are no constraints: they only decide which soundings a compilation keeps).
+LINE_KINDS = ("breakline", "contour", "coastline", "land", "boundary", "coverage")
 
-#: Vertex source codes (``SurfaceTin.source``), in this order.
-VERTEX_SOURCES = ("sounding", "breakline", "coastline", "steiner", "boundary")
+#: Vertex source codes (``SurfaceTin.source``), in this order (new codes go at the end, so
+#: files written before keep their meaning).
+VERTEX_SOURCES = ("sounding", "breakline", "coastline", "steiner", "boundary", "hazard")
 
 
 @dataclass(frozen=True)
@@ -27,7 +29,11 @@ class Points:
 
     ``xy`` (N, 2) float64 in ``crs``; ``z`` (N,) float64 elevation positive up (never NaN:
     readers refuse NaN Z naming the feature); ``fid`` (N,) int64 the feature id in the
-    source, for messages; ``source`` names the input as ``"FILE:LAYER"``.
+    source, for messages; ``source`` names the input as ``"FILE:LAYER"``. ``hazard``: the
+    points are charted hazards (rocks, wrecks, obstructions with their least depth), which
+    a merge never makes deeper; ``priority``: in a compilation of several surveys, where a
+    higher-priority survey's coverage reaches, lower-priority soundings are dropped;
+    ``contributor``: the name the outputs give this input (default: ``source``).
     """
 
     xy: np.ndarray
@@ -36,6 +42,9 @@ class Points:
     source: str
     crs: str | None = None
     vertical_datum: str | None = None
+    hazard: bool = False
+    priority: int = 0
+    contributor: str | None = None
 
     def __len__(self) -> int:
         return int(self.xy.shape[0])
@@ -50,7 +59,8 @@ class Lines:
     (P + 1,) int64 start offsets into ``xy``, so part ``p`` is ``xy[parts[p]:parts[p+1]]``
     (every part has at least two vertices; a ring repeats its first vertex at its end);
     ``fid`` (P,) int64 the source feature of each part; ``kind`` one of
-    :data:`LINE_KINDS`.
+    :data:`LINE_KINDS`; ``priority``: for ``coverage`` rings, the priority of the surveys
+    whose coverage they are.
     """
 
     xy: np.ndarray
@@ -61,6 +71,7 @@ class Lines:
     source: str
     crs: str | None = None
     vertical_datum: str | None = None
+    priority: int | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in LINE_KINDS:
@@ -96,6 +107,26 @@ class Survey:
     def n_soundings(self) -> int:
         return sum(len(p) for p in self.soundings)
 
+    def input_summary(self) -> dict:
+        """The report's ``inputs``: every sounding input (with its role and priority) and
+        every line input (kind, parts), as both front ends write it."""
+        return {
+            "soundings": [p.source for p in self.soundings],
+            "sounding_inputs": [
+                {
+                    "source": p.source,
+                    "contributor": p.contributor or p.source,
+                    "role": "hazard" if p.hazard else "soundings",
+                    "priority": p.priority,
+                    "points": len(p),
+                }
+                for p in self.soundings
+            ],
+            "lines": [
+                {"source": ln.source, "kind": ln.kind, "parts": ln.n_parts} for ln in self.lines
+            ],
+        }
+
 
 @dataclass(frozen=True)
 class SurfaceTin:
@@ -106,7 +137,10 @@ class SurfaceTin:
     CCW, water triangles only (every vertex is used by at least one triangle);
     ``constraint_edges`` (E, 2) int64 mesh edges lying on input lines, with
     ``constraint_kind`` (E,) uint8 index into :data:`LINE_KINDS`; ``report`` the JSON
-    summary figures (``soundings_read``, ``soundings_merged``, ``steiner_added``, ...).
+    summary figures (``soundings_read``, ``soundings_merged``, ``steiner_added``, ...);
+    ``contributor`` (K,) int32 index into ``contributors`` (the input each vertex came
+    from: the sounding layer that won, the line a line vertex or Steiner point lies on),
+    None for a TIN read back without them.
     """
 
     vertices: np.ndarray
@@ -118,6 +152,8 @@ class SurfaceTin:
     crs: str | None
     vertical_datum: str | None = None
     report: dict = field(default_factory=dict, compare=False)
+    contributor: np.ndarray | None = field(default=None, compare=False)
+    contributors: tuple[str, ...] = ()
 
     @property
     def depth(self) -> np.ndarray:
