@@ -180,7 +180,7 @@ def build_tin(
     timings["total"] = time.perf_counter() - total_start
 
     # The surface keeps only vertices of water triangles: the soundings it lost are outside.
-    soundings_kept = int((surface.source == _SOURCE["sounding"]).sum())
+    soundings_kept = int(np.isin(surface.source, [_SOURCE["sounding"], _SOURCE["hazard"]]).sum())
     if soundings_kept == 0 and len(snd.z):
         raise SurveyError(
             f"{_removed_by(survey, opts, domain)}: the domain keeps no sounding: all "

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from .. import api
+from .. import api, s57_rules
 from ..io.atomic import check_output
 from ..pipeline import MERGE_RULES, STEINER_Z, BuildOptions, build_tin
 from . import grid as grid_cli
@@ -17,13 +18,7 @@ from .common import CliError, Log, add_output_flags, need_module, reserve_output
 STAGES = ("read", "merge", "snap", "engine", "check", "z", "domain", "write")
 
 # Layers of an S-57 cell named without a layer: what each input role reads.
-S57_DEFAULTS = {
-    "soundings": ("SOUNDG",),
-    "breaklines": ("DEPCNT", "DRGARE"),
-    "contours": ("DEPCNT",),
-    "coastline": ("COALNE", "LNDARE"),
-    "boundary": (),
-}
+S57_DEFAULTS = dict(s57_rules.DEFAULT_LAYERS)
 
 
 def add_parser(sub: Any) -> None:
@@ -36,7 +31,15 @@ def add_parser(sub: Any) -> None:
         "their S-57 names (a cell given without a layer reads SOUNDG as soundings, DEPCNT "
         "as breaklines, COALNE and LNDARE as coastline).",
     )
-    p.add_argument("soundings", nargs="+", help="sounding layers (points; XYZ/CSV text; S-57)")
+    p.add_argument(
+        "soundings",
+        nargs="+",
+        metavar="SOUNDINGS[:LAYER][@PRIORITY]",
+        help="sounding layers (points; XYZ/CSV text; S-57; a GDAL source such as PG:... or "
+        "/vsizip/...; name a layer of a source with colons as SOURCE|layername=LAYER). "
+        "@PRIORITY compiles several surveys: within the coverage of a higher priority, "
+        "soundings of lower ones are dropped (higher numbers win)",
+    )
     p.add_argument(
         "-o",
         "--output",
@@ -71,7 +74,24 @@ def add_parser(sub: Any) -> None:
         action="append",
         default=[],
         metavar="FILE[:LAYER]",
-        help="survey boundary polygon: triangles outside it are removed",
+        help="survey boundary polygon: triangles outside it are removed (a chart cell: "
+        "its M_COVR coverage)",
+    )
+    p.add_argument(
+        "--hazards",
+        action="append",
+        default=[],
+        metavar="FILE[:LAYER]",
+        help="charted hazards (S-57 UWTROC, WRECKS, OBSTRN with VALSOU; a cell without a "
+        "layer reads all three) added as soundings that no merge makes deeper",
+    )
+    p.add_argument(
+        "--coverage",
+        action="append",
+        default=[],
+        metavar="FILE[:LAYER]@PRIORITY",
+        help="where the surveys of PRIORITY were made (polygons); default: a chart cell's "
+        "M_COVR, else the convex hull of their soundings",
     )
     z = p.add_argument_group("heights")
     z.add_argument(
@@ -155,16 +175,27 @@ def done(args: argparse.Namespace, summary: dict[str, Any]) -> str:
     )
 
 
+def split_priority(spec: str) -> tuple[str, int | None]:
+    """``"a.gpkg:soundings@2"`` → ``("a.gpkg:soundings", 2)``; no ``@N`` → priority None.
+    A file whose own name ends in ``@N`` is named as it is (it exists)."""
+    text, at, number = spec.rpartition("@")
+    if not at or not number.lstrip("-").isdigit() or Path(spec).exists():
+        return spec, None
+    return text, int(number)
+
+
 def _expand(specs: list[str], role: str) -> list[str]:
     """A chart cell named without a layer stands for its default layers of ``role``."""
-    from ..io.layers import is_s57, parse_spec
+    from ..io.layers import LAYER_SUFFIX, is_s57, parse_spec
 
     out = []
     for spec in specs:
         path, layer = parse_spec(spec)
         if layer is None and is_s57(path):
             names = set(_layers_or_none(path))
-            out.extend(f"{path}:{name}" for name in S57_DEFAULTS[role] if name in names)
+            out.extend(
+                f"{path}{LAYER_SUFFIX}{name}" for name in S57_DEFAULTS[role] if name in names
+            )
         else:
             out.append(spec)
     return out
@@ -180,18 +211,45 @@ def read_survey(args: argparse.Namespace):
     """All inputs of ``args`` read and transformed into one working CRS."""
     from ..io import crs as crs_io
     from ..io import vector
+    from ..io.layers import parse_spec
 
     common = {"vertical_datum": args.vertical_datum, "assume_crs": args.assume_crs}
-    soundings = [
-        vector.read_points(spec, z_field=args.z_field, z_positive=args.z_positive, **common)
-        for spec in _expand(args.soundings, "soundings")
-    ]
+    soundings = []
+    coverage_specs = []
+    for given in args.soundings:
+        spec, priority = split_priority(given)
+        for one in _expand([spec], "soundings"):
+            points = vector.read_points(
+                one, z_field=args.z_field, z_positive=args.z_positive, **common
+            )
+            soundings.append(dataclasses.replace(points, priority=priority or 0))
+        path, layer = parse_spec(spec)
+        if priority is not None and layer is None and is_s57_path(path):
+            coverage_specs += [(s, priority) for s in _expand([str(path)], "coverage")]
+    notes = []
+    for spec in _expand(args.hazards, "hazards"):
+        hazards, without_depth = vector.read_hazards(spec, **common)
+        soundings.append(hazards)
+        if without_depth:
+            notes.append(
+                f"{hazards.source}: {without_depth} hazards without a depth (VALSOU) left out"
+            )
+    for given in args.coverage:
+        spec, priority = split_priority(given)
+        if priority is None:
+            raise CliError(f"--coverage {given}: name the priority it is the coverage of, @N")
+        coverage_specs += [(s, priority) for s in _expand([spec], "coverage")]
     lines = []
+    for spec, priority in coverage_specs:
+        ring = vector.read_lines(spec, "coverage", **common)
+        lines.append(dataclasses.replace(ring, priority=priority))
     for spec in _expand(args.breaklines, "breaklines"):
+        path, layer = parse_spec(spec)
+        kind = s57_rules.line_kind(s57_rules.chart_class(str(path), layer), "breakline")
         lines.append(
             vector.read_lines(
                 spec,
-                "contour" if spec.upper().endswith(":DEPCNT") else "breakline",
+                "contour" if kind == "contour" else "breakline",
                 z_field=args.breaklines_z_field,
                 z_positive=args.breaklines_z_positive,
                 **common,
@@ -204,22 +262,28 @@ def read_survey(args: argparse.Namespace):
     for spec in _expand(args.boundary, "boundary"):
         lines.append(vector.read_lines(spec, "boundary", **common))
     survey = crs_io.to_working_crs(soundings, lines, crs=args.crs)
+    survey.notes += notes
     if args.vertical_datum:
         survey.vertical_datum = args.vertical_datum
     return survey
 
 
+def is_s57_path(path: Path) -> bool:
+    from ..io.layers import is_s57
+
+    return is_s57(path)
+
+
 def _coast_kind(spec: str) -> str:
     """Polygons are land (their inside is land); lines are coastline."""
-    import pyogrio
-
-    from ..io.layers import choose_layer, open_options, parse_spec
+    from ..io.layers import choose_layer, parse_spec, read_info
 
     path, layer = parse_spec(spec)
     name = choose_layer(path, layer)
-    if name.upper() == "LNDARE":  # S-57 land areas: mixed geometry type in GDAL
-        return "land"
-    info = pyogrio.read_info(str(path), layer=name, **open_options(path))
+    entry = s57_rules.chart_class(str(path), name)
+    if entry is not None:  # S-57: the class says (LNDARE has a mixed geometry type in GDAL)
+        return s57_rules.line_kind(entry, "coastline")
+    info = read_info(path, name)
     kind = str(info.get("geometry_type") or "")
     return "land" if "polygon" in kind.lower() else "coastline"
 
@@ -227,7 +291,8 @@ def _coast_kind(spec: str) -> str:
 def input_paths(args: argparse.Namespace) -> list[Path]:
     from ..io.layers import parse_spec
 
-    specs = [*args.soundings, *args.breaklines, *args.contours, *args.coastline, *args.boundary]
+    specs = [split_priority(s)[0] for s in [*args.soundings, *args.coverage]]
+    specs += [*args.breaklines, *args.contours, *args.coastline, *args.boundary, *args.hazards]
     return [parse_spec(s)[0] for s in specs]
 
 
@@ -315,12 +380,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "write": write_seconds,
         "total_with_io": time.perf_counter() - started,
     }
-    summary["inputs"] = {
-        "soundings": [p.source for p in survey.soundings],
-        "lines": [
-            {"source": ln.source, "kind": ln.kind, "parts": ln.n_parts} for ln in survey.lines
-        ],
-    }
+    summary["inputs"] = survey.input_summary()
     summary["outputs"] = [str(o) for o in args.output]
     if args.dem is not None:
         summary["dem"] = grid_cli.write_dem(surface, args, inputs)

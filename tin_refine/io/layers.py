@@ -1,7 +1,10 @@
-"""Input specs (``FILE`` or ``FILE:LAYER``), layer lookup and ``tin-refine info``.
+"""Input specs (``FILE``, ``FILE:LAYER``, ``SOURCE|layername=LAYER``), layer lookup and
+``tin-refine info``.
 
 One place knows which files are text soundings, which are S-57 chart cells (and the open
-options those need) and which field names mean "depth, positive down".
+options those need), which inputs are GDAL data sources rather than files (``PG:…``
+connection strings, ``/vsizip/…`` virtual paths) and which field names mean "depth,
+positive down".
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import s57_rules
 from ..errors import SurveyError
 from ..field_rules import DEPTH_PATTERNS, depth_fields, find_field, is_depth_name, pick_depth_field
 
@@ -21,9 +25,59 @@ GDAL_ERRORS = (RuntimeError, OSError, ValueError)
 #: Suffixes read by :mod:`tin_refine.io.xyz` rather than by GDAL.
 TEXT_SUFFIXES = (".xyz", ".csv", ".txt", ".tsv", ".asc", ".pts", ".dat")
 
-#: GDAL S57 open options: one feature per sounding, with its depth as a ``DEPTH`` field.
-#: Updates (.001 …) beside the .000 are applied by GDAL (``UPDATES=APPLY``, the default).
-S57_OPEN_OPTIONS = {"SPLIT_MULTIPOINT": "ON", "ADD_SOUNDG_DEPTH": "ON"}
+#: GDAL S57 open options (:data:`tin_refine.s57_rules.OPEN_OPTIONS`).
+S57_OPEN_OPTIONS = s57_rules.OPEN_OPTIONS
+
+#: How QGIS (and so the plugin's users) name a layer of a data source; a colon cannot
+#: stand for that where the source itself has colons (``PG:host=… password=a:b``).
+LAYER_SUFFIX = "|layername="
+# A GDAL connection string ("PG:", "MSSQL:", "GPKG:" …: two letters or more, so that a
+# Windows drive is no prefix) or a virtual file system path.
+_GDAL_PREFIX = re.compile(r"(?:[A-Za-z][A-Za-z0-9_]+:|/vsi[a-z0-9_]+/)")
+# What a layer name after the last colon of a data source may look like (no "=", no space,
+# no slash: those belong to the connection string or the path).
+_LAYER_NAME = re.compile(r"[A-Za-z_][\w.\-]*")
+
+
+class DataSource(str):
+    """A GDAL data source that is no plain file (``PG:…``, ``/vsizip/…``): kept as the text
+    GDAL wants (a ``Path`` would fold ``//``), with the few ``Path`` features the readers
+    use. Whether it opens is for GDAL (or PostGIS) to say."""
+
+    @property
+    def suffix(self) -> str:
+        return Path(self.split("/")[-1]).suffix if self.startswith("/vsi") else ""
+
+    @property
+    def name(self) -> str:
+        return self.split("/")[-1] if self.startswith("/vsi") else str(self)
+
+    def exists(self) -> bool:
+        return True
+
+    def is_file(self) -> bool:
+        return False
+
+    def resolve(self) -> DataSource:
+        return self
+
+    def __fspath__(self) -> str:
+        return str(self)
+
+
+def is_gdal_source(text: str | Path) -> bool:
+    """A connection string or virtual path (see :class:`DataSource`)."""
+    return isinstance(text, DataSource) or bool(_GDAL_PREFIX.match(str(text)))
+
+
+def is_postgis(path: str | Path) -> bool:
+    """A PostgreSQL/PostGIS connection string (``PG:…``), read and written through psycopg:
+    the GDAL in pyogrio's wheels has no PostgreSQL driver."""
+    return str(path)[:3].upper() == "PG:"
+
+
+def _source(text: str) -> Path | DataSource:
+    return DataSource(text) if is_gdal_source(text) else Path(text)
 
 # Which field names mean "depth, positive down" lives in tin_refine.field_rules (no
 # GDAL), shared with the QGIS plugin.
@@ -36,14 +90,27 @@ def parse_spec(spec: str | Path) -> tuple[Path, str | None]:
     """Split an input spec into ``(path, layer)``.
 
     ``"a.gpkg"`` → ``(a.gpkg, None)``; ``"a.gpkg:lines"`` → ``(a.gpkg, "lines")`` when
-    ``a.gpkg`` is an existing file. A path that exists as given always wins, so a file
-    whose name holds a colon still opens. A missing file is reported by the reader.
+    ``a.gpkg`` is an existing file; ``"SOURCE|layername=lines"`` (QGIS's spelling) names the
+    layer of any source, colons and all. A path that exists as given always wins, so a file
+    whose name holds a colon still opens. A GDAL data source (``PG:dbname=survey``,
+    ``/vsizip/a.zip/b.gpkg``) comes back as a :class:`DataSource`, its layer after the last
+    colon when that is a plain name (``PG:dbname=survey:soundings``). A missing file is
+    reported by the reader.
     """
+    if isinstance(spec, DataSource):
+        return spec, None
     text = str(spec)
+    if LAYER_SUFFIX in text:
+        source, layer = text.split(LAYER_SUFFIX, 1)
+        return _source(source), layer.split("|", 1)[0] or None
     path = Path(text)
     if path.exists() or ":" not in text:
-        return path, None
+        return (DataSource(text) if is_gdal_source(text) else path), None
     left, layer = text.rsplit(":", 1)
+    if is_gdal_source(text):
+        if is_gdal_source(left) and _LAYER_NAME.fullmatch(layer) and left[-1:] != ":":
+            return DataSource(left), layer
+        return DataSource(text), None
     if layer and Path(left).is_file():
         return Path(left), layer
     return path, None
@@ -60,7 +127,7 @@ def is_text(path: Path) -> bool:
 
 def is_s57(path: Path) -> bool:
     """An S-57 base cell (``.000``); its updates ``.001`` … are applied by GDAL."""
-    return path.suffix == ".000"
+    return s57_rules.is_cell(str(path))
 
 
 def open_options(path: Path) -> dict[str, str]:
@@ -71,6 +138,8 @@ def open_options(path: Path) -> dict[str, str]:
 def check_exists(path: Path) -> None:
     """A one-line SurveyError for a missing input (a directory of shapefiles is fine),
     or a Shapefile missing one of the parts it cannot be read without."""
+    if isinstance(path, DataSource):
+        return
     if not path.exists():
         raise SurveyError(f"{path}: no such file")
     if path.suffix.lower() == ".shp":
@@ -85,6 +154,10 @@ def layer_names(path: Path) -> list[str]:
     import pyogrio
 
     check_exists(path)
+    if is_postgis(path):
+        from . import postgis
+
+        return postgis.layer_names(str(path))
     try:
         layers = pyogrio.list_layers(str(path))
     except GDAL_ERRORS as exc:
@@ -137,7 +210,7 @@ def describe(path: str | Path) -> list[dict[str, Any]]:
     ``z_positive`` is ``"down"`` for a depth field and ``None`` (unstated) for geometry Z).
     ``z_ranges`` lists every such range. Text soundings give one layer.
     """
-    path = Path(path)
+    path = path if isinstance(path, DataSource) else _source(str(path))
     check_exists(path)
     if is_text(path):
         from . import xyz
@@ -146,14 +219,33 @@ def describe(path: str | Path) -> list[dict[str, Any]]:
     return [_describe_layer(path, name) for name in layer_names(path)]
 
 
-def _describe_layer(path: Path, layer: str) -> dict[str, Any]:
+def read_info(path: Path, layer: str, **kwargs: Any) -> dict[str, Any]:
+    """``pyogrio.read_info`` of a layer (PostGIS: :func:`tin_refine.io.postgis.read_info`),
+    with the cell's open options."""
+    if is_postgis(path):
+        from . import postgis
+
+        return postgis.read_info(str(path), layer)
     import pyogrio
 
+    return pyogrio.read_info(str(path), layer=layer, **kwargs, **open_options(path))
+
+
+def read_raw(path: Path, layer: str, **kwargs: Any) -> tuple:
+    """``pyogrio.raw.read`` of a layer (PostGIS: :func:`tin_refine.io.postgis.read_raw`)."""
+    if is_postgis(path):
+        from . import postgis
+
+        return postgis.read_raw(str(path), layer, **kwargs)
+    import pyogrio.raw
+
+    return pyogrio.raw.read(str(path), layer=layer, **kwargs, **open_options(path))
+
+
+def _describe_layer(path: Path, layer: str) -> dict[str, Any]:
     where = source_name(path, layer)
     try:
-        info = pyogrio.read_info(
-            str(path), layer=layer, force_feature_count=True, **open_options(path)
-        )
+        info = read_info(path, layer, force_feature_count=True)
     except GDAL_ERRORS as exc:
         raise SurveyError(f"{where}: unreadable layer: {_one_line(exc)}") from None
     fields = [str(f) for f in info["fields"]]
@@ -181,11 +273,7 @@ def _describe_layer(path: Path, layer: str) -> dict[str, Any]:
 
 
 def _read_fields(path: Path, layer: str, names: list[str]) -> list[np.ndarray]:
-    import pyogrio
-
-    meta, _, _, data = pyogrio.raw.read(
-        str(path), layer=layer, columns=names, read_geometry=False, **open_options(path)
-    )
+    meta, _, _, data = read_raw(path, layer, columns=names, read_geometry=False)
     order = [str(f) for f in meta["fields"]]
     out = []
     for name in names:
@@ -197,10 +285,9 @@ def _read_fields(path: Path, layer: str, names: list[str]) -> list[np.ndarray]:
 
 
 def _geometry_z(path: Path, layer: str) -> np.ndarray:
-    import pyogrio
     import shapely
 
-    _, _, wkb, _ = pyogrio.raw.read(str(path), layer=layer, columns=[], **open_options(path))
+    _, _, wkb, _ = read_raw(path, layer, columns=[])
     geoms = shapely.from_wkb(wkb, on_invalid="ignore")
     return shapely.get_coordinates(geoms, include_z=True)[:, 2]
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import s57_rules
 from ..errors import SurveyError
 from ..field_rules import apply_sign, check_finite_z, listing
 from ..survey import LINE_KINDS, Lines, Points
@@ -50,6 +51,9 @@ S57_DEFAULT_LAYERS = {
     "coastline": "COALNE",
     "land": "LNDARE",
     "breakline": "DRGARE",
+    "boundary": "M_COVR",
+    "coverage": "M_COVR",
+    "hazard": "UWTROC",
 }
 
 
@@ -98,7 +102,8 @@ def read_points(
             assume_crs=assume_crs,
         )
     fields, name, stated = _layer_fields(path, layer_name, S57_DEFAULT_LAYERS["soundings"])
-    z_positive = z_positive or stated.get("z_positive")
+    entry = s57_rules.chart_class(str(path), name)
+    z_positive = z_positive or stated.get("z_positive") or _chart_sign(entry, z_field)
     where = layers.source_name(path, name)
     z_from = _points_z_source(fields, z_field, where)
     layer = _read(path, name, z_from, assume_crs, points=True)
@@ -154,10 +159,13 @@ def read_lines(
     if layers.is_text(path):
         raise SurveyError(f"{path}: a text file holds soundings, not {kind} lines")
     fields, name, stated = _layer_fields(path, layer_name, S57_DEFAULT_LAYERS.get(kind))
-    z_positive = z_positive or stated.get("z_positive")
+    entry = s57_rules.chart_class(str(path), name)
+    z_positive = z_positive or stated.get("z_positive") or _chart_sign(entry, z_field)
     where = layers.source_name(path, name)
     z_from = _lines_z_source(fields, z_field, kind, where)
-    layer = _read(path, name, z_from, assume_crs, kind)
+    if z_from is None and entry is not None and kind == "contour" and entry.z_field in fields:
+        z_from = entry.z_field
+    layer = _read(path, name, z_from, assume_crs, kind, only=entry.only if entry else ())
     allowed = _LINE_TYPES + _AREA_TYPES
     _check_geometries(layer, allowed, f"{kind} needs lines or polygons")
     pieces, piece_feature = _linework(layer, kind, where)
@@ -193,6 +201,70 @@ def read_lines(
     )
 
 
+def read_hazards(
+    spec: str | Path,
+    *,
+    z_field: str | None = None,
+    vertical_datum: str | None = None,
+    assume_crs: str | None = None,
+) -> tuple[Points, int]:
+    """Charted hazards of a layer (S-57 ``UWTROC``, ``WRECKS``, ``OBSTRN``, or any layer
+    with a depth-like field such as ``VALSOU``) as :class:`Points` with ``hazard`` set,
+    and how many features were left out for having no depth.
+
+    Every vertex of a feature is a hazard at the feature's least depth: a rock or a wreck
+    drawn as a point, an obstruction's outline. ``VALSOU`` is positive down. A feature
+    without a value (a wreck of unknown depth) gives no Z and is left out, counted.
+    """
+    path, layer_name = layers.parse_spec(spec)
+    if layers.is_text(path):
+        raise SurveyError(f"{path}: hazards are read from vector layers (S-57 UWTROC ...)")
+    fields, name, stated = _layer_fields(path, layer_name, S57_DEFAULT_LAYERS["hazard"])
+    where = layers.source_name(path, name)
+    entry = s57_rules.chart_class(str(path), name)
+    wanted = z_field or (entry.z_field if entry is not None and entry.role == "hazard" else None)
+    z_from = layers.find_field(fields, wanted, where) if wanted else layers.pick_depth_field(fields)
+    if z_from is None:
+        raise SurveyError(
+            f"{where}: hazards need a depth field such as VALSOU (fields: {listing(fields)})"
+        )
+    layer = _read(path, name, z_from, assume_crs, "hazard")
+    geoms = layer.geoms
+    if geoms is None:  # single points read straight from the WKB
+        coords, index = layer.coords, np.arange(len(layer.coords))
+    else:
+        coords, index = _coordinates(geoms)
+    value = layer.values[index]
+    known = np.isfinite(value)
+    without_depth = len(np.unique(index[~known])) if (~known).any() else 0
+    coords, index, value = coords[known], index[known], value[known]
+    # A ring's closing vertex repeats its first: one hazard there, not two.
+    repeat = np.zeros(len(index), dtype=bool)
+    if len(index) > 1:
+        same = (index[1:] == index[:-1]) & (coords[1:, :2] == coords[:-1, :2]).all(axis=1)
+        repeat[1:] = same
+        first = np.r_[True, index[1:] != index[:-1]]
+        start = np.maximum.accumulate(np.where(first, np.arange(len(index)), 0))
+        repeat |= ~first & (coords[:, :2] == coords[start, :2]).all(axis=1)
+    coords, index, value = coords[~repeat], index[~repeat], value[~repeat]
+    if len(coords) == 0:
+        raise SurveyError(f"{where}: no hazard has a depth ({z_from})")
+    fid = layer.fid[index]
+    z = apply_sign(value, z_from, entry.z_positive if entry else None, where, _SIGN_OPTION)
+    return (
+        Points(
+            xy=np.ascontiguousarray(coords[:, :2]),
+            z=np.ascontiguousarray(z),
+            fid=fid,
+            source=where,
+            crs=layer.crs,
+            vertical_datum=vertical_datum or stated.get("vertical_datum") or _chart_datum(layer),
+            hazard=True,
+        ),
+        without_depth,
+    )
+
+
 # --- layer access -------------------------------------------------------------------------
 
 
@@ -205,13 +277,11 @@ def _layer_fields(
     layer metadata (GeoPackage metadata, as the bundled samples do); an argument given by
     the caller wins over them.
     """
-    import pyogrio
-
     default = s57_default if layers.is_s57(path) else None
     name = layers.choose_layer(path, layer, default)
     where = layers.source_name(path, name)
     try:
-        info = pyogrio.read_info(str(path), layer=name, **layers.open_options(path))
+        info = layers.read_info(path, name)
     except layers.GDAL_ERRORS as exc:
         raise SurveyError(f"{where}: unreadable layer: {layers._one_line(exc)}") from None
     if info["geometry_type"] is None:
@@ -231,26 +301,31 @@ def _read(
     what: str = "line",
     *,
     points: bool = False,
+    only: tuple[tuple[str, int], ...] = (),
 ) -> _Layer:
-    import pyogrio
     import shapely
 
     where = layers.source_name(path, name)
     columns = [z_field] if z_field else []
+    columns += [field for field, _ in only if field not in columns]
     try:
-        if _use_arrow():
+        if _use_arrow() and not layers.is_postgis(path):
             meta, fid, wkb, data, coords = _read_arrow(path, name, columns, points)
         else:
-            meta, fid, wkb, data = pyogrio.raw.read(
-                str(path),
-                layer=name,
-                columns=columns,
-                return_fids=True,
-                **layers.open_options(path),
-            )
+            meta, fid, wkb, data = layers.read_raw(path, name, columns=columns, return_fids=True)
             coords = _single_points(wkb) if points else None
     except layers.GDAL_ERRORS as exc:
         raise SurveyError(f"{where}: unreadable layer: {layers._one_line(exc)}") from None
+    if only:
+        # Features a chart class does not count (M_COVR with CATCOV 2: "no coverage").
+        keep = np.ones(len(fid), dtype=bool)
+        for field, wanted in only:
+            values = np.asarray(data[columns.index(field)], dtype=np.float64)
+            keep &= values == wanted
+        fid = np.asarray(fid)[keep]
+        wkb = None if wkb is None else np.asarray(wkb, dtype=object)[keep]
+        coords = None if coords is None else coords[keep]
+        data = [np.asarray(d)[keep] for d in data]
     if len(fid) == 0:
         raise SurveyError(f"{where}: layer is empty")
     fid = np.asarray(fid, dtype=np.int64)
@@ -484,6 +559,13 @@ def _lines_z_source(fields: list[str], z_field: str | None, kind: str, where: st
     if kind == "contour":
         return layers.pick_depth_field(fields)
     return None
+
+
+def _chart_sign(entry: s57_rules.ChartClass | None, z_field: str | None) -> str | None:
+    """The sign the S-57 catalogue states for a class's own Z (None for another field)."""
+    if entry is None or z_field is not None:
+        return None
+    return entry.z_positive
 
 
 def _check_sign(z_positive: str | None) -> None:
