@@ -62,3 +62,33 @@ def triangle_attributes(tin: Any, corners: np.ndarray | None = None) -> dict[str
         "aar": aar,
         "area": area,
     }
+
+
+#: Fields of the ``vertices`` layer, in this order (``contributor`` only for a TIN that
+#: knows where its vertices came from).
+VERTEX_FIELDS = ("z", "depth", "source", "contributor")
+
+
+def vertex_attributes(tin: Any) -> dict[str, np.ndarray]:
+    """Per-vertex fields of the ``vertices`` layer (:data:`VERTEX_FIELDS`): ``z``
+    (elevation, positive up), ``depth`` (``-z``), ``source`` (the name of its source code,
+    ``tin_refine.survey.VERTEX_SOURCES``) and, when ``tin.contributor`` is set, the name of
+    the input it came from. Codes that name nothing are refused (ValueError naming the
+    first vertex)."""
+    from .survey import VERTEX_SOURCES
+
+    z = np.ascontiguousarray(tin.z, dtype=np.float64)
+    out = {"z": z, "depth": -z, "source": names_of(tin.source, VERTEX_SOURCES, "vertex")}
+    contributor = getattr(tin, "contributor", None)
+    if contributor is not None:
+        out["contributor"] = names_of(contributor, tuple(tin.contributors), "vertex")
+    return out
+
+
+def names_of(codes: Any, names: tuple[str, ...], what: str) -> np.ndarray:
+    """``names[codes]`` as an object array; a code out of range is refused, naming it."""
+    codes = np.asarray(codes).astype(np.int64, copy=False)
+    if codes.size and (codes.min() < 0 or codes.max() >= len(names)):
+        bad = int(np.flatnonzero((codes < 0) | (codes >= len(names)))[0])
+        raise ValueError(f"{what} {bad}: code {codes[bad]} is not one of {names}")
+    return np.array(names, dtype=object)[codes]

@@ -14,6 +14,8 @@ from typing import Any, Union
 
 import numpy as np
 
+from .. import crs_rules
+from ..coast_closure import hull_candidates
 from ..errors import SurveyError
 from ..survey import Lines, Points, Survey
 from .layers import crs_string
@@ -42,22 +44,21 @@ def to_working_crs(soundings: list[Points], lines: list[Lines], crs: str | None 
     lonlat_extent = _lonlat_extent(inputs, crs_of, exact=pick_zone)
     if not pick_zone and len(utm_zones(lonlat_extent)) > 1:
         lonlat_extent = _lonlat_extent(inputs, crs_of, exact=True)
-    if crs is not None:
-        target = _parse_user_crs(crs)
-    elif crs_of[id(soundings[0])].is_projected:
+    asked = _parse_user_crs(crs) if crs is not None else None
+    how = crs_rules.choice(
+        asked is not None,
+        asked is not None and asked.is_projected,
+        crs_of[id(soundings[0])].is_projected,
+        f"--crs {crs}",
+    )
+    if how == "asked":
+        target = asked
+    elif how == "first":
         target = crs_of[id(soundings[0])]
     else:
         target = utm_crs(lonlat_extent, crs_of[id(soundings[0])])
-        notes.append(
-            f"geographic input projected to {target.name} ({crs_string(target)}) "
-            "for the data's extent"
-        )
-    zones = utm_zones(lonlat_extent)
-    if len(zones) > 1:
-        notes.append(
-            f"survey spans UTM zones {', '.join(str(z) for z in zones)}; working CRS {target.name}"
-        )
     label = crs_string(target)
+    notes += crs_rules.notes(how, target.name, label, utm_zones(lonlat_extent))
     transformers: dict[str, Any] = {}
     out: list[Input] = []
     for item in inputs:
@@ -106,14 +107,7 @@ def utm_crs(lonlat_extent: tuple[float, float, float, float], like: Any = None) 
     raise SurveyError(f"no UTM zone for the extent {lonlat_extent}; pass --crs")
 
 
-def utm_zones(lonlat_extent: tuple[float, float, float, float]) -> list[int]:
-    """UTM zone numbers (1…60) spanned by the extent's longitudes."""
-    west, _, east, _ = lonlat_extent
-
-    def zone(lon: float) -> int:
-        return int(np.clip(np.floor((lon + 180.0) / 6.0) + 1, 1, 60))
-
-    return list(range(zone(west), zone(east) + 1))
+utm_zones = crs_rules.utm_zones
 
 
 def geodesic_summary(survey: Survey) -> dict[str, Any]:
@@ -133,7 +127,7 @@ def geodesic_summary(survey: Survey) -> dict[str, Any]:
     xy = np.concatenate(everything)
     lon, lat = to_lonlat.transform(xy[:, 0], xy[:, 1])
     extent = (float(np.min(lon)), float(np.min(lat)), float(np.max(lon)), float(np.max(lat)))
-    soundings = _hull_candidates(np.concatenate([p.xy for p in survey.soundings]))
+    soundings = hull_candidates(np.concatenate([p.xy for p in survey.soundings]))
     # Coordinates far outside any CRS (1e300) overflow in GEOS; the engine refuses them in
     # one line naming the point, so numpy's warning about it would only be noise.
     with np.errstate(all="ignore"):
@@ -163,28 +157,6 @@ def geodesic_summary(survey: Survey) -> dict[str, Any]:
 # --- helpers ------------------------------------------------------------------------------
 
 
-def _hull_candidates(xy: np.ndarray) -> np.ndarray:
-    """The points that may be convex-hull vertices (Akl-Toussaint): those not strictly
-    inside the polygon of the extreme points in eight directions. A million soundings
-    shrink to a few thousand before the exact hull is taken."""
-    if len(xy) < 1000:
-        return xy
-    x, y = xy[:, 0] - xy[:, 0].mean(), xy[:, 1] - xy[:, 1].mean()
-    # Counter-clockwise order of the directions: +x, +x+y, +y, -x+y, -x, -x-y, -y, +x-y.
-    keys = (x, x + y, y, y - x, -x, -x - y, -y, x - y)
-    corners = np.array([int(np.argmax(k)) for k in keys])
-    poly = np.stack([x[corners], y[corners]], axis=1)
-    inside = np.ones(len(xy), dtype=bool)
-    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
-        if a[0] == b[0] and a[1] == b[1]:
-            continue
-        # Strictly left of each CCW edge, with a margin against rounding.
-        cross = (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0])
-        scale = abs(b[0] - a[0]) + abs(b[1] - a[1])
-        inside &= cross > 1e-9 * scale * (np.abs(x).max() + np.abs(y).max())
-    return xy[~inside]
-
-
 def _parse_crs(item: Input) -> Any:
     import pyproj
 
@@ -203,8 +175,6 @@ def _parse_user_crs(crs: str) -> Any:
         target = pyproj.CRS.from_user_input(crs)
     except pyproj.exceptions.CRSError as exc:
         raise SurveyError(f"--crs {crs}: not a CRS: {exc}") from None
-    if not target.is_projected:
-        raise SurveyError(f"--crs {crs}: the working CRS must be projected (metres)")
     return target
 
 
@@ -281,13 +251,4 @@ def _part_of(lines: Lines, vertex: int) -> int:
     return int(np.searchsorted(lines.parts, vertex, side="right") - 1)
 
 
-def _vertical_datum(inputs: list[Input]) -> str | None:
-    """The one vertical datum of the inputs that carry Z; disagreeing datums are refused."""
-    stated = {}
-    for item in inputs:
-        if item.vertical_datum and not np.isnan(item.z).all():
-            stated.setdefault(item.vertical_datum, item.source)
-    if len(stated) > 1:
-        listed = ", ".join(f"{source}: {datum}" for datum, source in stated.items())
-        raise SurveyError(f"inputs are on different vertical datums ({listed})")
-    return next(iter(stated), None)
+_vertical_datum = crs_rules.vertical_datum

@@ -47,7 +47,13 @@ from pathlib import Path
 import numpy as np
 from pyogrio import raw
 
-from ..attributes import TRIANGLE_FIELDS, triangle_attributes, triangle_corners
+from ..attributes import (
+    TRIANGLE_FIELDS,
+    names_of,
+    triangle_attributes,
+    triangle_corners,
+    vertex_attributes,
+)
 from ..errors import OutputError
 from ..survey import LINE_KINDS, VERTEX_SOURCES, SurfaceTin
 from .atomic import atomic_files, atomic_path, check_output
@@ -161,17 +167,19 @@ def linestring_wkb(tin: SurfaceTin) -> np.ndarray:
 
 
 def _names(codes: np.ndarray, names: tuple[str, ...], what: str) -> np.ndarray:
-    codes = np.asarray(codes).astype(np.int64, copy=False)
-    if codes.size and (codes.min() < 0 or codes.max() >= len(names)):
-        bad = int(np.flatnonzero((codes < 0) | (codes >= len(names)))[0])
-        raise OutputError(f"{what} {bad}: code {codes[bad]} is not one of {names}")
-    return np.array(names, dtype=object)[codes]
+    try:
+        return names_of(codes, names, what)
+    except ValueError as exc:
+        raise OutputError(str(exc)) from None
 
 
 def vector_layers(tin: SurfaceTin) -> list[VectorLayer]:
     """The three layers of :data:`LAYERS`, geometry and fields built with numpy."""
-    z = np.ascontiguousarray(tin.z, dtype=np.float64)
     corners = triangle_corners(tin)
+    try:
+        vertex_fields = vertex_attributes(tin)
+    except ValueError as exc:
+        raise OutputError(str(exc)) from None
     return [
         VectorLayer(
             "triangles",
@@ -183,7 +191,7 @@ def vector_layers(tin: SurfaceTin) -> list[VectorLayer]:
             "vertices",
             "Point Z",
             point_wkb(tin),
-            {"z": z, "depth": -z, "source": _names(tin.source, VERTEX_SOURCES, "vertex")},
+            vertex_fields,
         ),
         VectorLayer(
             "constraint_edges",
@@ -259,14 +267,17 @@ def _check_codes(codes: np.ndarray, names: tuple[str, ...], what: str) -> np.nda
     return np.ascontiguousarray(codes, dtype=np.uint8)
 
 
-def _empty_layers() -> list[VectorLayer]:
+def _empty_layers(tin: SurfaceTin) -> list[VectorLayer]:
     """The layers of :func:`vector_layers` with their field types but no rows."""
     geometry = np.empty(0, dtype=object)
     real, text = np.empty(0, dtype=np.float64), np.empty(0, dtype=object)
     fields = dict.fromkeys(TRIANGLE_FIELDS, real)
+    vertex_fields = {"z": real, "depth": real, "source": text}
+    if tin.contributor is not None:
+        vertex_fields["contributor"] = text
     return [
         VectorLayer("triangles", "Polygon Z", geometry, fields),
-        VectorLayer("vertices", "Point Z", geometry, {"z": real, "depth": real, "source": text}),
+        VectorLayer("vertices", "Point Z", geometry, vertex_fields),
         VectorLayer("constraint_edges", "LineString Z", geometry, {"kind": text}),
     ]
 
@@ -285,6 +296,10 @@ def _fill_rows(path: Path, tin: SurfaceTin) -> None:
     edges = np.ascontiguousarray(tin.constraint_edges, dtype=np.int64).reshape(-1, 2)
     vertex_fields = [("z", z, None), ("depth", -z, None)]
     vertex_fields.append(("source", source, list(VERTEX_SOURCES)))
+    if tin.contributor is not None:
+        names = tuple(tin.contributors)
+        contributor = _check_codes(tin.contributor, names, "vertex")
+        vertex_fields.append(("contributor", contributor, list(names)))
     # Triangles first: their R-tree, the largest, is then packed beside the other rows.
     layers = [
         ("triangles", "triangles", triangles, [(name, None, None) for name in TRIANGLE_FIELDS]),
@@ -317,11 +332,14 @@ def write_gpkg(
         raise ValueError(f"engine must be one of {GPKG_ENGINES}, got {engine!r}")
     path = Path(path)
     check_output(path, [Path(p) for p in inputs], overwrite)
-    bulk = engine == "bulk"
+    # The bulk filler takes text columns as one-byte codes: past 256 contributors, GDAL.
+    bulk = engine == "bulk" and len(tin.contributors) <= 256
     if bulk:  # refused before anything is written, as vector_layers refuses them
         _check_codes(tin.source, VERTEX_SOURCES, "vertex")
         _check_codes(tin.constraint_kind, LINE_KINDS, "constraint edge")
-    layers = _empty_layers() if bulk else vector_layers(tin)
+        if tin.contributor is not None:
+            _check_codes(tin.contributor, tuple(tin.contributors), "vertex")
+    layers = _empty_layers(tin) if bulk else vector_layers(tin)
     options = {"SPATIAL_INDEX": "YES" if spatial_index else "NO"}
     with atomic_path(path, overwrite=overwrite) as tmp:
         for i, layer in enumerate(layers):
@@ -379,6 +397,9 @@ def write_shapefile(
     for part in parts:
         check_output(part, inputs, overwrite)
     layers = {layer.name: layer for layer in vector_layers(tin)}
+    fields = layers["vertices"].fields
+    if "contributor" in fields:  # DBF field names have ten characters at most
+        fields["contrib"] = fields.pop("contributor")
     # .shp last: the file a reader opens first appears only when its parts are in place.
     ordered = sorted(parts, key=lambda p: p.suffix.lower() == ".shp")
     stale = [p for shp in targets.values() for p in _parts(shp, _STALE_SHAPEFILE_PARTS)]
