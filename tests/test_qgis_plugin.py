@@ -272,7 +272,7 @@ def test_harbour_layers_crs_fields_and_sign(harbour):
         return [f.name() for f in layer.fields() if f.name() != "fid"]
 
     assert fields(tri_layer) == ["depth_min", "depth_max", "depth_mean", "slope", "aar", "area"]
-    assert fields(ver_layer) == ["z", "depth", "source"]
+    assert fields(ver_layer) == ["z", "depth", "source", "contributor"]
     assert fields(edge_layer) == ["kind"]
     from qgis.core import QgsWkbTypes
 
@@ -286,6 +286,12 @@ def test_harbour_layers_crs_fields_and_sign(harbour):
     assert vxyz[:, 2].min() <= -12.0 + 1e-9  # the channel floor, 12 m deep: elevation -12
     assert set(vfields["source"]) <= {"sounding", "breakline", "coastline", "steiner", "boundary"}
     assert {"sounding", "breakline", "coastline", "steiner"} <= set(vfields["source"])
+    # Every vertex names the input it came from: soundings the soundings layer, the rest a
+    # line layer (a Steiner point the line it was added on).
+    assert set(vfields["contributor"]) <= set(report["contributors"])
+    is_sounding = vfields["source"] == "sounding"
+    assert set(vfields["contributor"][is_sounding]) == {f"{HARBOUR}:soundings"}
+    assert f"{HARBOUR}:soundings" not in set(vfields["contributor"][~is_sounding])
     depth_min, depth_max = tfields["depth_min"].astype(float), tfields["depth_max"].astype(float)
     depth_mean = tfields["depth_mean"].astype(float)  # (a + b + c) / 3 rounds: 1e-12 slack
     assert np.all(depth_min <= depth_mean + 1e-12) and np.all(depth_mean <= depth_max + 1e-12)

@@ -93,3 +93,24 @@ def check_finite_z(z: np.ndarray, fid: np.ndarray, where: str) -> None:
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
         raise SurveyError(f"{where}: feature {fid[first]}: Z is NaN ({int(bad.sum())} values)")
+
+
+def hazard_vertices(
+    coords: np.ndarray, feature: np.ndarray, value: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The vertices that become hazards: every vertex of a feature that has a depth
+    (``value`` per vertex, NaN for a wreck of unknown depth), a ring's repeated closing
+    vertex once. Returns the kept ``coords``, ``feature`` and ``value`` and how many
+    features had no depth (left out; the caller says so)."""
+    known = np.isfinite(value)
+    without_depth = len(np.unique(feature[~known]))
+    coords, feature, value = coords[known], feature[known], value[known]
+    repeat = np.zeros(len(feature), dtype=bool)
+    if len(feature) > 1:
+        first = np.r_[True, feature[1:] != feature[:-1]]
+        start = np.maximum.accumulate(np.where(first, np.arange(len(feature)), 0))
+        same_as_previous = np.r_[False, (coords[1:, :2] == coords[:-1, :2]).all(axis=1)]
+        closes = (coords[:, :2] == coords[start, :2]).all(axis=1)
+        repeat = ~first & (same_as_previous | closes)
+    keep = ~repeat
+    return coords[keep], feature[keep], value[keep], without_depth

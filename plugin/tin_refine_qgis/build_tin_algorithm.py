@@ -70,6 +70,7 @@ class BuildTinAlgorithm(CoreAlgorithm):
     BREAKLINES_Z_POSITIVE = "BREAKLINES_Z_POSITIVE"
     COASTLINE = "COASTLINE"
     BOUNDARY = "BOUNDARY"
+    HAZARDS = "HAZARDS"
     MERGE_TOLERANCE = "MERGE_TOLERANCE"
     MERGE_RULE = "MERGE_RULE"
     COAST_Z = "COAST_Z"
@@ -92,6 +93,12 @@ class BuildTinAlgorithm(CoreAlgorithm):
         "<b>Coastline / land</b>: lines (regions without soundings are land) or polygons "
         "(their inside is land); coastline vertices get <i>Coastline Z</i>.<br>"
         "<b>Boundary</b>: triangles outside it are removed.<br>"
+        "<b>Hazards</b>: charted rocks, wrecks and obstructions (S-57 UWTROC, WRECKS, "
+        "OBSTRN) added as soundings at their least depth (VALSOU); no merge makes them "
+        "deeper.<br>"
+        "A layer of an S-57 chart cell means what its object class means: SOUNDG's Z is "
+        "a depth, DEPCNT's is VALDCO, M_COVR is the coverage, and the vertical datum is the "
+        "cell's (its sounding datum).<br>"
         "Soundings closer than the merge tolerance are merged by the merge rule "
         "(default: the shoalest survives). Geographic input is projected to its UTM "
         "zone unless a working CRS is given.<br><br>"
@@ -161,33 +168,20 @@ class BuildTinAlgorithm(CoreAlgorithm):
             )
         )
         self.addParameter(
+            QgsProcessingParameterMultipleLayers(
+                self.HAZARDS,
+                tr("Hazards (rocks, wrecks, obstructions with VALSOU)"),
+                QgsProcessing.TypeVectorAnyGeometry,
+                optional=True,
+            )
+        )
+        self.addParameter(
             QgsProcessingParameterNumber(
                 self.MERGE_TOLERANCE,
                 tr("Merge tolerance (m): closer soundings are merged"),
                 QgsProcessingParameterNumber.Double,
                 defaultValue=0.01,
                 minValue=0.0,
-            )
-        )
-        self.addParameter(
-            QgsProcessingParameterEnum(
-                self.MERGE_RULE, tr("Merge rule"), options=list(MERGE_RULES), defaultValue=0
-            )
-        )
-        self.addParameter(
-            QgsProcessingParameterNumber(
-                self.COAST_Z,
-                tr("Coastline Z (elevation of coastline vertices without Z)"),
-                QgsProcessingParameterNumber.Double,
-                defaultValue=0.0,
-            )
-        )
-        self.addParameter(
-            QgsProcessingParameterEnum(
-                self.STEINER_Z,
-                tr("Z of added points"),
-                options=[tr("linear along their line"), tr("from the surface")],
-                defaultValue=0,
             )
         )
         self.addParameter(
@@ -206,7 +200,23 @@ class BuildTinAlgorithm(CoreAlgorithm):
                 optional=True,
             )
         )
+        # Rarely changed: under "Advanced parameters" in the dialog.
         advanced = [
+            QgsProcessingParameterEnum(
+                self.MERGE_RULE, tr("Merge rule"), options=list(MERGE_RULES), defaultValue=0
+            ),
+            QgsProcessingParameterNumber(
+                self.COAST_Z,
+                tr("Coastline Z (elevation of coastline vertices without Z)"),
+                QgsProcessingParameterNumber.Double,
+                defaultValue=0.0,
+            ),
+            QgsProcessingParameterEnum(
+                self.STEINER_Z,
+                tr("Z of added points"),
+                options=[tr("linear along their line"), tr("from the surface")],
+                defaultValue=0,
+            ),
             QgsProcessingParameterString(
                 self.VERTICAL_DATUM, tr("Vertical datum name (e.g. MLLW)"), optional=True
             ),
@@ -332,12 +342,12 @@ class BuildTinAlgorithm(CoreAlgorithm):
             **report.get("timings", {}),
             "total_with_io": time.perf_counter() - started,
         }
-        report["inputs"] = {
-            "soundings": [p.source for p in survey.soundings],
-            "lines": [
-                {"source": ln.source, "kind": ln.kind, "parts": ln.n_parts} for ln in survey.lines
-            ],
-        }
+        report["inputs"] = survey.input_summary()
+        report["outputs"] = [str(results[name]) for name, _ in _OUTPUTS if name in results]
+        from . import working_crs
+
+        transforms = context.transformContext()
+        report["geodesic"] = working_crs.geodesic_summary(survey, target, transforms)
         feedback.pushInfo(
             f"{report['soundings_read']} soundings ({report['soundings_merged']} merged), "
             f"{report['steiner_added']} Steiner points -> {report['triangles']} triangles"
@@ -378,14 +388,27 @@ class BuildTinAlgorithm(CoreAlgorithm):
                 inp.crs,
             )
         ]
+        notes = []
+        for layer in self._vector_layers(parameters, self.HAZARDS, context):
+            inp = reader.layer_input(layer, layer)
+            hazards, without_depth = reader.read_hazards(inp, vertical_datum=vertical_datum)
+            soundings.append((hazards, inp.crs))
+            if without_depth:
+                notes.append(
+                    f"{hazards.source}: {without_depth} hazards without a depth (VALSOU) left out"
+                )
         lines = []
         breakline_sign = self._sign(parameters, self.BREAKLINES_Z_POSITIVE, context)
         for layer in self._vector_layers(parameters, self.BREAKLINES, context):
             inp = reader.layer_input(layer, layer)
+            kind = "contour" if inp.chart is not None and inp.chart.role == "contour" else None
             lines.append(
                 (
                     reader.read_lines(
-                        inp, "breakline", z_positive=breakline_sign, vertical_datum=vertical_datum
+                        inp,
+                        kind or "breakline",
+                        z_positive=breakline_sign,
+                        vertical_datum=vertical_datum,
                     ),
                     inp.crs,
                 )
@@ -405,6 +428,7 @@ class BuildTinAlgorithm(CoreAlgorithm):
         survey, target = working_crs.to_working_crs(
             soundings, lines, context.transformContext(), crs if crs.isValid() else None
         )
+        survey.notes += notes
         if vertical_datum:
             survey.vertical_datum = vertical_datum
         if survey.n_soundings == 0:
@@ -459,7 +483,7 @@ class BuildTinAlgorithm(CoreAlgorithm):
             path = reader.file_path(self.parameterAsVectorLayer(parameters, name, context))
             if path:
                 inputs.add(os.path.realpath(path))
-        for name in (self.BREAKLINES, self.COASTLINE):
+        for name in (self.BREAKLINES, self.COASTLINE, self.HAZARDS):
             for layer in self.parameterAsLayerList(parameters, name, context) or []:
                 path = reader.file_path(layer) if isinstance(layer, QgsVectorLayer) else None
                 if path:
@@ -493,7 +517,7 @@ class BuildTinAlgorithm(CoreAlgorithm):
                     parameters,
                     name,
                     context,
-                    sinks.fields_of(layer),
+                    sinks.fields_of(layer, surface),
                     sinks.GEOMETRY_TYPES[layer],
                     target,
                 )

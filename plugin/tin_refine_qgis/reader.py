@@ -11,6 +11,10 @@ the caller says otherwise; Z from the geometry or any other field has no convent
 so it must be stated (``Z_POSITIVE``; a layer may state it as GDAL layer metadata
 ``z_positive``). A 2-D breakline, coastline or ring has Z = NaN and needs no sign.
 
+A layer of an S-57 cell means what :mod:`tin_refine.s57_rules` says its object class means
+(SOUNDG's geometry Z is a depth, DEPCNT's VALDCO, M_COVR counts only CATCOV = 1 ...), and
+its datum is the cell's (DSID's DSPM_SDAT, read through QGIS): the command line's rules.
+
 Coordinates stay in the layer's CRS here; :mod:`.working_crs` transforms them.
 """
 
@@ -36,11 +40,13 @@ from qgis.core import (
     QgsWkbTypes,
 )
 
+from tin_refine import s57_rules
 from tin_refine.errors import SurveyError
 from tin_refine.field_rules import (
     apply_sign,
     check_finite_z,
     find_field,
+    hazard_vertices,
     listing,
     pick_depth_field,
 )
@@ -57,16 +63,30 @@ class LayerInput:
     numeric: set[str]
     source: QgsProcessingFeatureSource | QgsVectorLayer
     stated: dict[str, str] = field(default_factory=dict)  # z_positive / vertical_datum
+    chart: s57_rules.ChartClass | None = None  # the S-57 object class of a cell's layer
 
-    def features(self, attribute: str | None = None) -> Iterator[QgsFeature]:
-        """The features with ``attribute`` only (or none), geometry validity unchecked:
+    def features(self, *attributes: str | None) -> Iterator[QgsFeature]:
+        """The features with ``attributes`` only (or none), geometry validity unchecked:
         our own checks name the feature (a one-vertex breakline is "invalid" to GEOS and
-        would otherwise stop the run with Processing's generic message)."""
+        would otherwise stop the run with Processing's generic message). Features the
+        layer's S-57 class does not count (M_COVR with CATCOV 2) are left out."""
         request = QgsFeatureRequest()
-        if attribute is None:
+        wanted = [a for a in attributes if a is not None]
+        only = [name for name, _ in self.chart.only] if self.chart is not None else []
+        wanted += [name for name in only if name in self.fields and name not in wanted]
+        if not wanted:
             request.setNoAttributes()
         else:
-            request.setSubsetOfAttributes([attribute], self.source.fields())
+            request.setSubsetOfAttributes(wanted, self.source.fields())
+        return (f for f in self._features(request) if self._counts(f, only))
+
+    def _counts(self, feature: QgsFeature, only: list[str]) -> bool:
+        if not only:
+            return True
+        values = {name: _plain(feature.attribute(name)) for name in only if name in self.fields}
+        return s57_rules.keeps(self.chart, values)
+
+    def _features(self, request: QgsFeatureRequest) -> Iterator[QgsFeature]:
         if isinstance(self.source, QgsProcessingFeatureSource):
             flag = QgsProcessingFeatureSource.FlagSkipGeometryValidityChecks
             return iter(self.source.getFeatures(request, flag))
@@ -96,6 +116,28 @@ def file_path(layer: QgsVectorLayer | None) -> str | None:
         return None
     parts = QgsProviderRegistry.instance().decodeUri(layer.providerType(), layer.source())
     return parts.get("path") or None
+
+
+def chart_class(layer: QgsVectorLayer | None) -> s57_rules.ChartClass | None:
+    """The S-57 object class of a layer of a chart cell (``CELL.000|layername=SOUNDG``)."""
+    if layer is None or layer.providerType() != "ogr":
+        return None
+    parts = QgsProviderRegistry.instance().decodeUri("ogr", layer.source())
+    return s57_rules.chart_class(parts.get("path") or "", parts.get("layerName") or None)
+
+
+def chart_datum(layer: QgsVectorLayer) -> str | None:
+    """The datum of a cell's depths, from its DSID record read through QGIS
+    (:func:`tin_refine.s57_rules.chart_datum`: SDAT, else VDAT)."""
+    parts = QgsProviderRegistry.instance().decodeUri("ogr", layer.source())
+    dsid = QgsVectorLayer(f"{parts.get('path')}|layername=DSID", "DSID", "ogr")
+    if not dsid.isValid():
+        return None
+    names = [f.name() for f in dsid.fields()]
+    for feature in dsid.getFeatures():
+        values = {n: _plain(feature.attribute(n)) for n in ("DSPM_SDAT", "DSPM_VDAT") if n in names}
+        return s57_rules.chart_datum(values.get("DSPM_SDAT"), values.get("DSPM_VDAT"))
+    return None
 
 
 def stated_metadata(layer: QgsVectorLayer | None, where: str) -> dict[str, str]:
@@ -140,13 +182,20 @@ def layer_input(
         fallback, crs = source.name(), source.crs()
     where = source_name(layer, fallback)
     fields = source.fields()
+    chart = chart_class(layer)
+    stated = stated_metadata(layer, where)
+    if chart is not None:
+        datum = chart_datum(layer)
+        if datum and "vertical_datum" not in stated:
+            stated["vertical_datum"] = datum
     return LayerInput(
         where=where,
         crs=usable_crs(crs),
         fields=[f.name() for f in fields],
         numeric={f.name() for f in fields if f.isNumeric()},
         source=source,
-        stated=stated_metadata(layer, where),
+        stated=stated,
+        chart=chart,
     )
 
 
@@ -167,7 +216,7 @@ def read_points(
     MultiPoints are split, every sounding keeping its feature id."""
     _check_sign(z_positive)
     where = inp.where
-    z_positive = z_positive or inp.stated.get("z_positive")
+    z_positive = z_positive or inp.stated.get("z_positive") or _chart_sign(inp, z_field)
     z_from = find_field(inp.fields, z_field, where) if z_field else pick_depth_field(inp.fields)
     if z_from is not None and z_from not in inp.numeric:
         raise SurveyError(f"{where}: field {z_from!r} is not numeric")
@@ -234,7 +283,10 @@ def read_lines(
 ) -> Lines:
     """Polylines of a layer as :class:`Lines` of ``kind``: LineStrings and multi-lines, 2-D
     or 3-D; polygons give their rings (exterior, then holes); curves are segmentised.
-    ``land`` and ``boundary`` need areas or closed lines. Z comes from the geometry."""
+    ``land`` and ``boundary`` need areas or closed lines. Z comes from the geometry; a
+    contour takes its depth-like field (``VALDCO``, ``depth`` …) when it has one. A chart
+    cell's layer skips features of other primitives (a LNDARE point), as the command line
+    does."""
     _check_sign(z_positive)
     if kind not in LINE_KINDS:
         raise SurveyError(
@@ -242,15 +294,21 @@ def read_lines(
         )
     where = inp.where
     z_positive = z_positive or inp.stated.get("z_positive")
+    z_from = pick_depth_field(inp.fields) if kind == "contour" else None
+    if z_from is not None and z_from not in inp.numeric:
+        raise SurveyError(f"{where}: field {z_from!r} is not numeric")
     pieces: list[np.ndarray] = []
     piece_fid: list[int] = []
+    piece_value: list[float] = []
     wrong = open_line = None
     n_features = 0
-    for feature in inp.features():
-        n_features += 1
+    for feature in inp.features(z_from):
         fid = int(feature.id())
         geom = feature.geometry()
         found = _linework(geom)
+        if found is None and inp.chart is not None:
+            continue  # another primitive of the object class
+        n_features += 1
         if found is None:
             if wrong is None:
                 wrong = (fid, _type_name(geom))
@@ -259,10 +317,17 @@ def read_lines(
         closed_only = kind in ("land", "boundary")
         if closed_only and open_line is None and any(map(_is_open, lines)):
             open_line = fid
+        value = _number(feature.attribute(z_from)) if z_from else np.nan
         for piece in (*lines, *rings):
             pieces.append(piece)
             piece_fid.append(fid)
+            piece_value.append(value)
     if n_features == 0:
+        if inp.chart is not None:
+            raise SurveyError(
+                f"{where}: layer has no features of the needed type ({kind} needs lines or "
+                "polygons)"
+            )
         raise SurveyError(f"{where}: layer is empty")
     if wrong is not None:
         raise SurveyError(
@@ -283,9 +348,9 @@ def read_lines(
     parts = np.zeros(len(pieces) + 1, dtype=np.int64)
     np.cumsum(counts, out=parts[1:])
     coords = np.concatenate(pieces) if pieces else np.empty((0, 3))
-    z = coords[:, 2].copy()
-    if not np.isnan(z).all():  # a 2-D line keeps Z = NaN (the pipeline gives it Z)
-        z = apply_sign(z, None, z_positive, where, f"set {sign_option} to up or down")
+    z = coords[:, 2].copy() if z_from is None else np.repeat(piece_value, counts)
+    if z_from is not None or not np.isnan(z).all():  # a 2-D line keeps Z = NaN
+        z = apply_sign(z, z_from, z_positive, where, f"set {sign_option} to up or down")
         check_finite_z(z, np.repeat(fid_per_part, counts), where)
     return Lines(
         xy=np.ascontiguousarray(coords[:, :2]),
@@ -299,9 +364,67 @@ def read_lines(
     )
 
 
+def read_hazards(
+    inp: LayerInput, *, vertical_datum: str | None = None
+) -> tuple[Points, int]:
+    """Charted hazards of a layer (S-57 UWTROC, WRECKS, OBSTRN, or a layer with a depth
+    field such as VALSOU) as :class:`Points` with ``hazard`` set, and how many features
+    had no depth (left out): the command line's ``--hazards``."""
+    where = inp.where
+    wanted = inp.chart.z_field if inp.chart is not None and inp.chart.role == "hazard" else None
+    z_from = find_field(inp.fields, wanted, where) if wanted else pick_depth_field(inp.fields)
+    if z_from is None:
+        raise SurveyError(
+            f"{where}: hazards need a depth field such as VALSOU (fields: {listing(inp.fields)})"
+        )
+    coords, feature_ids, values = [], [], []
+    n_features = 0
+    for feature in inp.features(z_from):
+        n_features += 1
+        geom = feature.geometry()
+        if geom is None or geom.isNull():
+            continue
+        xyz = _vertices(geom)
+        coords.append(xyz)
+        feature_ids.append(np.full(len(xyz), int(feature.id()), dtype=np.int64))
+        values.append(np.full(len(xyz), _number(feature.attribute(z_from))))
+    if n_features == 0:
+        raise SurveyError(f"{where}: layer is empty")
+    xyz = np.concatenate(coords) if coords else np.empty((0, 3))
+    fid = np.concatenate(feature_ids) if feature_ids else np.empty(0, np.int64)
+    value = np.concatenate(values) if values else np.empty(0)
+    xyz, fid, value, without_depth = hazard_vertices(xyz, fid, value)
+    if len(xyz) == 0:
+        raise SurveyError(f"{where}: no hazard has a depth ({z_from})")
+    sign = inp.chart.z_positive if inp.chart is not None else None
+    z = apply_sign(value, z_from, sign, where, "set its sign")
+    return (
+        Points(
+            xy=np.ascontiguousarray(xyz[:, :2]),
+            z=np.ascontiguousarray(z),
+            fid=fid,
+            source=where,
+            crs=crs_label(inp.crs),
+            vertical_datum=vertical_datum or inp.stated.get("vertical_datum"),
+            hazard=True,
+        ),
+        without_depth,
+    )
+
+
+def _vertices(geom) -> np.ndarray:
+    """(n, 3) every vertex of a geometry in order (points, lines, rings)."""
+    shape = geom.constGet()
+    points = [[v.x(), v.y(), v.z()] for v in shape.vertices()]
+    return np.array(points, dtype=np.float64).reshape(-1, 3)
+
+
 def coast_kind(layer: QgsVectorLayer) -> str:
     """Polygons are land (their inside is land); lines are coastline (the command line's
-    rule for ``--coastline``)."""
+    rule for ``--coastline``); a cell's class says (LNDARE is land)."""
+    chart = chart_class(layer)
+    if chart is not None:
+        return s57_rules.line_kind(chart, "coastline")
     is_area = layer.geometryType() == QgsWkbTypes.PolygonGeometry
     return "land" if is_area else "coastline"
 
@@ -421,6 +544,23 @@ def _number(value) -> float:
         return float(value)
     except (TypeError, ValueError):
         return np.nan  # a NULL QVariant
+
+
+def _chart_sign(inp: LayerInput, z_field: str | None) -> str | None:
+    """The sign the S-57 catalogue states for the class's own Z (None for another field)."""
+    if inp.chart is None or z_field is not None:
+        return None
+    return inp.chart.z_positive
+
+
+def _plain(value):
+    """A QVariant NULL as None, anything else as it is."""
+    if value is None:
+        return None
+    is_null = getattr(value, "isNull", None)
+    if callable(is_null) and is_null():
+        return None
+    return value
 
 
 def _check_sign(z_positive: str | None) -> None:

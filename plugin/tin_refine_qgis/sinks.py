@@ -6,7 +6,8 @@
     ``depth_mean`` (positive down), ``slope`` (degrees), ``aar``, ``area``
     (:func:`tin_refine.attributes.triangle_attributes`, shared with the writer).
 ``vertices``
-    PointZ, Z = elevation **positive up**; ``z`` (the same), ``depth`` (``-z``), ``source``.
+    PointZ, Z = elevation **positive up**; ``z`` (the same), ``depth`` (``-z``), ``source``,
+    ``contributor`` (:func:`tin_refine.attributes.vertex_attributes`, shared with the writer).
 ``constraint_edges``
     LineStringZ of two vertices; ``kind``.
 
@@ -22,8 +23,8 @@ import numpy as np
 from qgis.core import QgsFeature, QgsFeatureSink, QgsField, QgsFields, QgsGeometry, QgsWkbTypes
 from qgis.PyQt.QtCore import QVariant
 
-from tin_refine.attributes import TRIANGLE_FIELDS, triangle_attributes
-from tin_refine.survey import LINE_KINDS, VERTEX_SOURCES, SurfaceTin
+from tin_refine.attributes import TRIANGLE_FIELDS, triangle_attributes, vertex_attributes
+from tin_refine.survey import LINE_KINDS, SurfaceTin
 
 # ISO WKB geometry type codes with Z (1000 + the 2-D code).
 _WKB_POINT_Z, _WKB_LINESTRING_Z, _WKB_POLYGON_Z = 1001, 1002, 1003
@@ -32,7 +33,12 @@ _BATCH = 20_000
 #: (field name, QVariant type) of each layer, in the writer's order.
 LAYER_FIELDS = {
     "triangles": [(name, QVariant.Double) for name in TRIANGLE_FIELDS],
-    "vertices": [("z", QVariant.Double), ("depth", QVariant.Double), ("source", QVariant.String)],
+    "vertices": [
+        ("z", QVariant.Double),
+        ("depth", QVariant.Double),
+        ("source", QVariant.String),
+        ("contributor", QVariant.String),
+    ],
     "constraint_edges": [("kind", QVariant.String)],
 }
 GEOMETRY_TYPES = {
@@ -42,9 +48,13 @@ GEOMETRY_TYPES = {
 }
 
 
-def fields_of(layer: str) -> QgsFields:
+def fields_of(layer: str, tin: SurfaceTin | None = None) -> QgsFields:
+    """The fields of ``layer``; a TIN that does not know its contributors has no
+    ``contributor`` field."""
     fields = QgsFields()
     for name, kind in LAYER_FIELDS[layer]:
+        if name == "contributor" and tin is not None and tin.contributor is None:
+            continue
         fields.append(QgsField(name, kind))
     return fields
 
@@ -59,8 +69,7 @@ def layer_rows(tin: SurfaceTin, layer: str) -> tuple[bytes, int, list[list]]:
     elif layer == "vertices":
         index = np.arange(tin.n_vertices)[:, None]
         wkb, size = _wkb(tin, index, _WKB_POINT_Z, [])
-        z = np.asarray(tin.z, dtype=np.float64)
-        columns = [z.tolist(), (-z).tolist(), _names(tin.source, VERTEX_SOURCES)]
+        columns = [values.tolist() for values in vertex_attributes(tin).values()]
     else:
         edges = np.asarray(tin.constraint_edges, dtype=np.int64).reshape(-1, 2)
         wkb, size = _wkb(tin, edges, _WKB_LINESTRING_Z, [2])
@@ -74,7 +83,7 @@ def write_layer(
     """Writes every feature of ``layer`` to ``sink``; returns the count. Raises
     ``RuntimeError`` with the sink's own message when it refuses features."""
     wkb, size, rows = layer_rows(tin, layer)
-    fields = fields_of(layer)
+    fields = fields_of(layer, tin)
     total = len(rows)
     for start, batch in _batches(wkb, size, rows, fields):
         if not sink.addFeatures(batch, QgsFeatureSink.FastInsert):

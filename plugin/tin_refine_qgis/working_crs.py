@@ -13,7 +13,6 @@ for the command line on the same data. Every input is transformed with one
 from __future__ import annotations
 
 import dataclasses
-import math
 import sqlite3
 from typing import Union
 
@@ -28,6 +27,7 @@ from qgis.core import (
     QgsPoint,
 )
 
+from tin_refine import crs_rules
 from tin_refine.errors import SurveyError
 from tin_refine.survey import Lines, Points, Survey
 
@@ -53,31 +53,18 @@ def to_working_crs(
     for item, item_crs in inputs:
         if item_crs is None or not item_crs.isValid():
             raise SurveyError(f"{item.source}: no CRS; set the layer's CRS")
-    notes: list[str] = []
     extent = lonlat_extent(inputs, context)
     first_crs = soundings[0][1]
-    if crs is not None and crs.isValid():
-        if crs.isGeographic():
-            raise SurveyError(
-                f"CRS {crs.authid() or crs.description()}: the working CRS must be projected "
-                "(metres)"
-            )
-        target = crs
-    elif not first_crs.isGeographic():
-        target = first_crs
-    else:
-        target = utm_crs(extent, first_crs)
-        notes.append(
-            f"geographic input projected to {target.description()} ({crs_label(target)}) "
-            "for the data's extent"
-        )
-    zones = utm_zones(extent)
-    if len(zones) > 1:
-        notes.append(
-            f"survey spans UTM zones {', '.join(str(z) for z in zones)}; "
-            f"working CRS {target.description()}"
-        )
+    asked = crs is not None and crs.isValid()
+    how = crs_rules.choice(
+        asked,
+        asked and not crs.isGeographic(),
+        not first_crs.isGeographic(),
+        f"CRS {crs.authid() or crs.description()}" if asked else "",
+    )
+    target = {"asked": crs, "first": first_crs}.get(how) or utm_crs(extent, first_crs)
     label = crs_label(target)
+    notes = crs_rules.notes(how, target.description(), label, utm_zones(extent))
     out: list[Input] = []
     for item, source in inputs:
         if source == target:
@@ -100,24 +87,18 @@ def utm_crs(
 ) -> QgsCoordinateReferenceSystem:
     """The UTM zone holding the centre of ``(west, south, east, north)``, on ``like``'s
     datum when the CRS database has that zone for it, else on WGS 84."""
-    west, south, east, north = extent
-    lon, lat = (west + east) / 2.0, (south + north) / 2.0
-    zone = _zone(lon)
-    hemisphere = "N" if lat >= 0 else "S"
+    code = crs_rules.wgs84_utm_code(extent)
     if like is not None and like.isValid():
         datum = like.description()
         if datum and datum != "WGS 84":
-            found = _by_name(f"{datum} / UTM zone {zone}{hemisphere}")
+            hemisphere = "N" if code < 32700 else "S"
+            found = _by_name(f"{datum} / UTM zone {code % 100}{hemisphere}")
             if found is not None:
                 return found
-    code = (32600 if hemisphere == "N" else 32700) + zone
     return QgsCoordinateReferenceSystem(f"EPSG:{code}")
 
 
-def utm_zones(extent: tuple[float, float, float, float]) -> list[int]:
-    """UTM zone numbers (1…60) spanned by the extent's longitudes."""
-    west, _, east, _ = extent
-    return list(range(_zone(west), _zone(east) + 1))
+utm_zones = crs_rules.utm_zones
 
 
 def lonlat_extent(
@@ -175,23 +156,10 @@ def _transform_each(xy: np.ndarray, transform: QgsCoordinateTransform) -> np.nda
     return out
 
 
-def vertical_datum(inputs: list[Input]) -> str | None:
-    """The one vertical datum of the inputs that carry Z; disagreeing datums are refused."""
-    stated: dict[str, str] = {}
-    for item in inputs:
-        if item.vertical_datum and not np.isnan(item.z).all():
-            stated.setdefault(item.vertical_datum, item.source)
-    if len(stated) > 1:
-        listed = ", ".join(f"{source}: {datum}" for datum, source in stated.items())
-        raise SurveyError(f"inputs are on different vertical datums ({listed})")
-    return next(iter(stated), None)
+vertical_datum = crs_rules.vertical_datum
 
 
 # --- helpers --------------------------------------------------------------------------------
-
-
-def _zone(lon: float) -> int:
-    return int(min(max(math.floor((lon + 180.0) / 6.0) + 1, 1), 60))
 
 
 def _by_name(description: str) -> QgsCoordinateReferenceSystem | None:
@@ -226,3 +194,49 @@ def _transform(item: Input, transform: QgsCoordinateTransform, label: str | None
             f"{item.source}: feature {feature}: coordinates outside the working CRS's domain"
         )
     return dataclasses.replace(item, xy=np.ascontiguousarray(xy, dtype=np.float64), crs=label)
+
+
+def geodesic_summary(
+    survey: Survey, target: QgsCoordinateReferenceSystem, context: QgsCoordinateTransformContext
+) -> dict:
+    """The report's geodesic figures, as the command line gives them
+    (``tin_refine.io.crs.geodesic_summary``), on the working CRS's ellipsoid with QGIS's
+    own geodesic code (``QgsDistanceArea``): the extent in degrees, the area and perimeter
+    of the soundings' convex hull (its bounding box when the hull is degenerate)."""
+    from qgis.core import QgsDistanceArea, QgsGeometry, QgsPointXY
+
+    from tin_refine.coast_closure import convex_hull
+
+    geographic = QgsCoordinateReferenceSystem(target.geographicCrsAuthId() or WGS84)
+    to_lonlat = QgsCoordinateTransform(target, geographic, context)
+    everything = [item.xy for item in (*survey.soundings, *survey.lines) if len(item.xy)]
+    lonlat = transform_xy(np.concatenate(everything), to_lonlat)
+    extent = (
+        float(np.nanmin(lonlat[:, 0])),
+        float(np.nanmin(lonlat[:, 1])),
+        float(np.nanmax(lonlat[:, 0])),
+        float(np.nanmax(lonlat[:, 1])),
+    )
+    hull = convex_hull(np.concatenate([p.xy for p in survey.soundings]))
+    area_of = "convex hull"
+    if len(hull) < 3:
+        (x0, y0), (x1, y1) = hull.min(axis=0), hull.max(axis=0)
+        hull = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+        area_of = "bounding box"
+    ring = [QgsPointXY(float(x), float(y)) for x, y in hull]
+    polygon = QgsGeometry.fromPolygonXY([ring + ring[:1]])
+    measure = QgsDistanceArea()
+    measure.setSourceCrs(target, context)
+    measure.setEllipsoid(target.ellipsoidAcronym() or "WGS84")
+    west, south, east, north = extent
+    return {
+        "west": west,
+        "south": south,
+        "east": east,
+        "north": north,
+        "area_m2": abs(float(measure.measureArea(polygon))),
+        "perimeter_m": float(measure.measurePerimeter(polygon)),
+        "area_of": f"soundings' {area_of}",
+        "utm_zones": utm_zones(extent),
+        "ellipsoid": measure.ellipsoid(),
+    }

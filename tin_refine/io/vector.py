@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import s57_rules
 from ..errors import SurveyError
-from ..field_rules import apply_sign, check_finite_z, listing
+from ..field_rules import apply_sign, check_finite_z, hazard_vertices, listing
 from ..survey import LINE_KINDS, Lines, Points
 from . import layers
 
@@ -234,19 +234,7 @@ def read_hazards(
         coords, index = layer.coords, np.arange(len(layer.coords))
     else:
         coords, index = _coordinates(geoms)
-    value = layer.values[index]
-    known = np.isfinite(value)
-    without_depth = len(np.unique(index[~known])) if (~known).any() else 0
-    coords, index, value = coords[known], index[known], value[known]
-    # A ring's closing vertex repeats its first: one hazard there, not two.
-    repeat = np.zeros(len(index), dtype=bool)
-    if len(index) > 1:
-        same = (index[1:] == index[:-1]) & (coords[1:, :2] == coords[:-1, :2]).all(axis=1)
-        repeat[1:] = same
-        first = np.r_[True, index[1:] != index[:-1]]
-        start = np.maximum.accumulate(np.where(first, np.arange(len(index)), 0))
-        repeat |= ~first & (coords[:, :2] == coords[start, :2]).all(axis=1)
-    coords, index, value = coords[~repeat], index[~repeat], value[~repeat]
+    coords, index, value, without_depth = hazard_vertices(coords, index, layer.values[index])
     if len(coords) == 0:
         raise SurveyError(f"{where}: no hazard has a depth ({z_from})")
     fid = layer.fid[index]
