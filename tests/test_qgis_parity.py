@@ -1,0 +1,207 @@
+"""One survey, three front ends, one TIN: the CLI (``tin-refine build``), the plugin in
+process (``processing.run`` in QGIS started offscreen) and the plugin out of process
+(``qgis_process.bin run``) give the same vertex coordinates, Z, sources, contributors,
+triangles and report keys (timings aside), on the bundled harbour sample and on a real
+S-57 chart cell (NOAA US4MD81M from ``../shared``: SOUNDG soundings, M_COVR coverage as the
+boundary, UWTROC/WRECKS/OBSTRN hazards).
+
+In QGIS a chart cell's SOUNDG builds with no sign parameter and reports the cell's
+vertical datum (its sounding datum MLLW), as the CLI does: the rules are one module
+(``tin_refine.s57_rules``) that both read.
+
+Runs under Debian's python with QGIS (the CLI as ``TIN_REFINE_CLI``, a subprocess).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+from test_qgis_plugin import (  # noqa: F401 - qgis_app is a fixture
+    HARBOUR,
+    PLUGIN_ROOT,
+    QGIS_PROCESS,
+    harbour_cli_args,
+    harbour_parameters,
+    needs_cli,
+    needs_qgis,
+    qgis_app,
+    qgis_process,
+    run_cli,
+    vector,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+CELL = ROOT.parent / "shared" / "data" / "real" / "noaa-enc-us4md81m" / "US4MD81M.000"
+needs_cell = pytest.mark.skipif(not CELL.exists(), reason=f"{CELL} not present (../shared)")
+
+# Keys whose values are measured or name the run's own files, not the TIN.
+_RUN_KEYS = {"timings", "outputs"}
+
+
+def tin_of(path: Path) -> dict:
+    """What a TIN GeoPackage holds, independent of feature order: each vertex's (x, y) with
+    its (z, source, contributor), every triangle as a set of corner (x, y, z), every
+    constraint edge as a set of ends with its kind."""
+    vertices = {}
+    for f in vector(f"{path}|layername=vertices").getFeatures():
+        p = f.geometry().constGet()
+        vertices[(p.x(), p.y())] = (p.z(), f["source"], f["contributor"])
+    triangles = set()
+    for f in vector(f"{path}|layername=triangles").getFeatures():
+        ring = f.geometry().constGet().exteriorRing()
+        triangles.add(frozenset((ring.xAt(k), ring.yAt(k), ring.zAt(k)) for k in range(3)))
+    edges = {
+        (frozenset(map(tuple, f.geometry().asPolyline())), f["kind"])
+        for f in vector(f"{path}|layername=constraint_edges").getFeatures()
+    }
+    return {"vertices": vertices, "triangles": triangles, "edges": edges}
+
+
+def assert_same(a: dict, b: dict, report_a: dict, report_b: dict) -> None:
+    assert a["vertices"] == b["vertices"]  # coordinates, Z, source, contributor: bit for bit
+    assert a["triangles"] == b["triangles"]
+    assert a["edges"] == b["edges"]
+    assert set(report_a) - _RUN_KEYS == set(report_b) - _RUN_KEYS
+    for key in (
+        "soundings_read", "soundings_merged", "hazards_read", "hazards", "vertices",
+        "triangles", "steiner_added", "vertical_datum", "crs", "contributors", "inputs",
+        "coastline_ends_closed", "soundings_outside_domain",
+    ):  # fmt: skip
+        assert report_a[key] == report_b[key], key
+    assert set(report_a["geodesic"]) == set(report_b["geodesic"])
+
+
+def cli_build(args: list[str], out: Path) -> dict:
+    report = out.with_suffix(".json")
+    proc = run_cli([*args, "--report", str(report)])
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(report.read_text())
+
+
+def plugin_build(parameters: dict, out: Path) -> dict:
+    import processing
+
+    outputs = {
+        "OUTPUT_TRIANGLES": f"ogr:dbname='{out}' table=\"triangles\" (geom)",
+        "OUTPUT_VERTICES": f"ogr:dbname='{out}' table=\"vertices\" (geom)",
+        "OUTPUT_EDGES": f"ogr:dbname='{out}' table=\"constraint_edges\" (geom)",
+    }
+    results = processing.run("tin_refine:buildtin", {**parameters, **outputs})
+    return json.loads(results["REPORT"])
+
+
+def qgis_process_build(parameters: dict, out: Path, home: Path) -> dict:
+    home.mkdir()
+    env = dict(
+        os.environ, HOME=str(home), QGIS_PLUGINPATH=str(PLUGIN_ROOT), QT_QPA_PLATFORM="offscreen"
+    )
+    env["QGIS_CUSTOM_CONFIG_PATH"] = str(home / "profile")
+    import importlib.util
+
+    core_site = Path(importlib.util.find_spec("tin_refine").origin).parents[1]
+    env["PYTHONPATH"] = os.pathsep.join([str(core_site), os.environ.get("PYTHONPATH", "")])
+    enabled = qgis_process(["plugins", "enable", "tin_refine_qgis"], env)
+    assert enabled.returncode == 0, enabled.stdout + enabled.stderr
+    args = ["--json", "run", "tin_refine:buildtin", "--"]
+    outputs = {
+        "OUTPUT_TRIANGLES": f"ogr:dbname='{out}' table=\"triangles\" (geom)",
+        "OUTPUT_VERTICES": f"ogr:dbname='{out}' table=\"vertices\" (geom)",
+        "OUTPUT_EDGES": f"ogr:dbname='{out}' table=\"constraint_edges\" (geom)",
+    }
+    for name, value in {**parameters, **outputs}.items():
+        for item in value if isinstance(value, list) else [value]:
+            args.append(f"{name}={item}")
+    proc = qgis_process(args, env)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return json.loads(json.loads(proc.stdout)["results"]["REPORT"])
+
+
+def three_ways(cli_args, parameters, tmp_path) -> list[tuple[dict, dict]]:
+    built = []
+    cli_out = tmp_path / "cli.gpkg"
+    report = cli_build([*cli_args, "-o", str(cli_out)], cli_out)
+    built.append((tin_of(cli_out), report))
+    plugin_out = tmp_path / "plugin.gpkg"
+    report = plugin_build(parameters, plugin_out)
+    built.append((tin_of(plugin_out), report))
+    if QGIS_PROCESS is not None:  # the out-of-process leg, where Debian has it
+        process_out = tmp_path / "process.gpkg"
+        report = qgis_process_build(parameters, process_out, tmp_path / "home")
+        built.append((tin_of(process_out), report))
+    return built
+
+
+@needs_qgis
+@needs_cli
+def test_harbour_sample_same_tin_in_cli_plugin_and_qgis_process(qgis_app, tmp_path):
+    cli_args = harbour_cli_args(tmp_path / "unused.gpkg")
+    at = cli_args.index("-o")
+    del cli_args[at : at + 2]
+    built = three_ways(cli_args, harbour_parameters(), tmp_path)
+    (cli, cli_report), *others = built
+    assert cli_report["triangles"] > 10_000 and cli["vertices"]
+    for tin, report in others:
+        assert_same(cli, tin, cli_report, report)
+    assert len(built) == 3 or QGIS_PROCESS is None
+
+
+@needs_qgis
+@needs_cli
+@needs_cell
+def test_chart_cell_soundings_coverage_and_hazards_alike_everywhere(qgis_app, tmp_path):
+    """The issue's cell: SOUNDG with M_COVR as the boundary and the hazards: no sign given
+    anywhere, the vertical datum from the cell (SDAT 12: MLLW)."""
+    cell = str(CELL)
+    cli_args = [
+        "build", f"{cell}:SOUNDG", "--boundary", f"{cell}:M_COVR", "--hazards", cell, "-q",
+    ]  # fmt: skip
+    parameters = {
+        "SOUNDINGS": f"{cell}|layername=SOUNDG",
+        "BOUNDARY": f"{cell}|layername=M_COVR",
+        "HAZARDS": [f"{cell}|layername={name}" for name in ("UWTROC", "WRECKS", "OBSTRN")],
+    }
+    built = three_ways(cli_args, parameters, tmp_path)
+    (cli, cli_report), *others = built
+    assert cli_report["vertical_datum"] == "MLLW"
+    assert cli_report["soundings_read"] == 3326 + cli_report["hazards_read"]
+    assert cli_report["hazards"] > 0
+    sources = {source for _, source, _ in cli["vertices"].values()}
+    assert {"sounding", "hazard", "boundary"} <= sources
+    for tin, report in others:
+        assert report["vertical_datum"] == "MLLW"
+        assert_same(cli, tin, cli_report, report)
+
+
+@needs_qgis
+@needs_cell
+def test_soundg_needs_no_sign_in_qgis_and_datum_is_the_cells(qgis_app, tmp_path):
+    import processing
+
+    out = tmp_path / "t.gpkg"
+    results = processing.run(
+        "tin_refine:buildtin",
+        {"SOUNDINGS": f"{CELL}|layername=SOUNDG", "OUTPUT_TRIANGLES": str(out)},
+    )
+    report = json.loads(results["REPORT"])
+    assert report["vertical_datum"] == "MLLW"
+    assert report["soundings_read"] == 3326
+    depths = [f["depth_max"] for f in vector(out).getFeatures()]
+    assert min(depths) >= -2.0 and max(depths) > 20.0  # depths positive down, as charted
+
+
+@needs_qgis
+def test_rarely_used_parameters_are_advanced(qgis_app):
+    from qgis.core import QgsApplication, QgsProcessingParameterDefinition
+
+    algorithm = QgsApplication.processingRegistry().algorithmById("tin_refine:buildtin")
+    advanced = {
+        p.name()
+        for p in algorithm.parameterDefinitions()
+        if p.flags() & QgsProcessingParameterDefinition.FlagAdvanced
+    }
+    assert {"MERGE_RULE", "COAST_Z", "STEINER_Z", "MAX_STEINER"} <= advanced
+    assert "SOUNDINGS" not in advanced and "HAZARDS" not in advanced
+    assert HARBOUR.exists()
