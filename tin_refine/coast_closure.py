@@ -6,7 +6,9 @@ water; when it lies a little inside (the soundings reach a little further, or a 
 in longitude and latitude is a curve in UTM), land and water regions meet around the end and
 the flood fill keeps the land. Each such end is joined to the extent by a short coastline
 segment that reaches just past it: the survey boundary when one is given, else the convex
-hull of every sounding and line vertex (the TIN's own outer edge).
+hull of every sounding and line vertex (the TIN's own outer edge; there the segment runs
+straight out to the data's bounding box, so that the closed ends of one side lie on one
+straight outer edge of the TIN).
 
 An end is *near* the extent when it lies within :data:`NEAR_SPACINGS` typical sounding
 spacings of it (the spacing is the side of the square each sounding would have if they
@@ -215,6 +217,20 @@ def close_open_ends(
     flat = ~use_other & (length <= 1e-9 * max(scale, 1.0))
     unit[flat] = normal[flat]
     far = foot + unit * reach
+    if extent == "hull":
+        # Not just past the hull: the new ends would make a new hull, curved as the old one
+        # was (a cut along a parallel is a curve in UTM), with the middle ones inside it
+        # again. They go straight out to the bounding box, grown by ``reach``, on the side
+        # the hull edge faces: ends on one side then share one exact coordinate, a straight
+        # outer edge of the TIN that every one of them lies on.
+        to_box = ~use_other
+        (x0, y0), (x1, y1) = xy.min(axis=0) - reach, xy.max(axis=0) + reach
+        side = np.argmax(np.column_stack([normal[:, 0], -normal[:, 0], normal[:, 1],
+                                          -normal[:, 1]]), axis=1)  # fmt: skip
+        box = far.copy()
+        box[:, 0] = np.where(side == 0, x1, np.where(side == 1, x0, p[:, 0]))
+        box[:, 1] = np.where(side == 2, y1, np.where(side == 3, y0, p[:, 1]))
+        far[to_box] = box[to_box]
     closed = ends[close]
     new_xy = far[close]
     new_segments = np.column_stack([closed, len(xy) + np.arange(len(closed))])
