@@ -9,7 +9,6 @@ report and the vertical-datum check are here, once.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -29,7 +28,9 @@ def choice(asked: bool, asked_projected: bool, first_projected: bool, asked_name
 
 def utm_zone(lon: float) -> int:
     """The UTM zone (1…60) of a longitude."""
-    return int(min(max(math.floor((lon + 180.0) / 6.0) + 1, 1), 60))
+    # numpy's floor and clip: a longitude of inf (a coordinate out of any CRS, refused
+    # later naming its point) still gives a zone.
+    return int(np.clip(np.floor((lon + 180.0) / 6.0) + 1, 1, 60))
 
 
 def utm_zones(lonlat_extent: tuple[float, float, float, float]) -> list[int]:

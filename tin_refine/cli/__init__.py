@@ -21,10 +21,11 @@ from .common import (
     IO_MODULES,
     CliError,
     Log,
+    library_warnings,
     missing_module_message,
     one_line,
+    say_library_warnings,
     summary_json,
-    warnings_as_lines,
     write_report,
 )
 
@@ -47,17 +48,22 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     args = parser().parse_args(argv)
     verbose = bool(getattr(args, "verbose", False))
-    with signals.handled(), warnings_as_lines(args.quiet):
+    with signals.handled(), library_warnings() as recorded:
         try:
             with output_run(quiet_native=not verbose) as run:
                 summary = args.run(args)
+                if isinstance(summary, dict) and len(recorded):
+                    summary["library_warnings"] = recorded.lines()
                 if summary is not None:
                     write_report(args, summary)
                 run.commit()
         except SystemExit:
             raise
         except BaseException as exc:  # noqa: BLE001 - every failure is one line and a code
+            if verbose:
+                say_library_warnings(recorded, True, args.quiet)
             return _failed(exc, verbose)
+    say_library_warnings(recorded, verbose, args.quiet, isinstance(summary, dict))
     if summary is None:  # the command printed its own output (info)
         return 0
     if getattr(args, "json", False):

@@ -360,6 +360,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         except BaseException:
             geodesic.cancel()
             raise
+        for warning in surface.report.get("warnings", []):
+            log.warning(warning)
         if surface.report["soundings_outside_domain"]:
             log.warning(surface.report["notes"][-1])
         # The last check that needs the TIN, before any of it is written.

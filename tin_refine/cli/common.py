@@ -11,6 +11,7 @@ import sys
 import time
 import warnings
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -137,21 +138,72 @@ def one_line(text: str) -> str:
     return " ".join(text.split())
 
 
+#: Distinct library warnings kept for the report; the rest are counted.
+MAX_LIBRARY_WARNINGS = 200
+
+
+@dataclass
+class LibraryWarnings:
+    """Python warnings raised while a command runs (GDAL's through pyogrio, numpy's,
+    shapely's ...): each distinct text once, as one line, with how often it came."""
+
+    counts: dict[str, int] = field(default_factory=dict)
+    dropped: int = 0
+
+    def add(self, text: str) -> None:
+        if text in self.counts:
+            self.counts[text] += 1
+        elif len(self.counts) < MAX_LIBRARY_WARNINGS:
+            self.counts[text] = 1
+        else:
+            self.dropped += 1
+
+    def lines(self) -> list[str]:
+        out = [f"{text} ({n} times)" if n > 1 else text for text, n in self.counts.items()]
+        if self.dropped:
+            out.append(f"... and {self.dropped} more warnings")
+        return out
+
+    def __len__(self) -> int:
+        return sum(self.counts.values()) + self.dropped
+
+
 @contextlib.contextmanager
-def warnings_as_lines(quiet: bool) -> Iterator[None]:
-    """Python warnings from numpy, shapely, ... as one ``tin-refine: warning:`` line each
-    (none with ``-q``), not as the file, line and source text Python prints."""
+def library_warnings() -> Iterator[LibraryWarnings]:
+    """Python warnings from the libraries, recorded as one line each
+    (:class:`LibraryWarnings`) instead of the file, line and source text Python prints:
+    the report lists them, and ``-v`` prints them on stderr."""
+    recorded = LibraryWarnings()
     previous = warnings.showwarning
 
     def show(message: Any, category: Any, filename: str, lineno: int, file=None, line=None):
-        if not quiet:
-            print(f"tin-refine: warning: {one_line(str(message))}", file=sys.stderr)
+        recorded.add(one_line(str(message)))
 
-    warnings.showwarning = show
-    try:
-        yield
-    finally:
-        warnings.showwarning = previous
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = show
+        try:
+            yield recorded
+        finally:
+            warnings.showwarning = previous
+
+
+def say_library_warnings(
+    recorded: LibraryWarnings, verbose: bool, quiet: bool, in_report: bool = False
+) -> None:
+    """``-v``: every recorded line on stderr; else one line saying how many (none: -q)."""
+    if quiet or not len(recorded):
+        return
+    if verbose:
+        for text in recorded.lines():
+            print(f"tin-refine: warning: {text}", file=sys.stderr)
+        return
+    where = " (the report's library_warnings lists them)" if in_report else ""
+    print(
+        f"tin-refine: {len(recorded)} warnings from the libraries it reads with "
+        f"(GDAL ...){where}; -v prints them",
+        file=sys.stderr,
+    )
 
 
 def _json_default(value: Any) -> Any:
