@@ -52,8 +52,7 @@ def test_real_noaa_shoreline_clipped_to_a_box_leaves_no_land():
 
     land_area = shapely.union_all(shapely.from_wkb(pyogrio.raw.read(str(CUT), layer="land")[2]))
     # "gridded topobathy cells in water only": a lon/lat grid over the box, edges included
-    west, south = coast.xy.min(axis=0)
-    east, north = coast.xy.max(axis=0)
+    west, east = coast.xy[:, 0].min(), coast.xy[:, 0].max()
     lon, lat = np.meshgrid(np.linspace(-76.50, -76.47, 121), np.linspace(38.90, 38.93, 121))
     grid = np.column_stack([lon.ravel(), lat.ravel()])
     wet = ~shapely.intersects_xy(shapely.buffer(land_area, 2e-5), grid[:, 0], grid[:, 1])
@@ -154,7 +153,7 @@ def test_land_polygons_keep_meaning_land_when_clipped():
     arm2 = np.array([[0, 400], [1000, 400], [1000, 600], [0, 600], [0, 400]], dtype=float)
     tin = build_tin(Survey([points], [lines_of([arm, arm2], "land")], crs=UTM))
     c = centroids(tin)
-    assert not (((np.abs(c[:, 0] - 500) < 99) | (np.abs(c[:, 1] - 500) < 99))).any()
+    assert not ((np.abs(c[:, 0] - 500) < 99) | (np.abs(c[:, 1] - 500) < 99)).any()
     assert tin.report["coastline_ends_closed"] == 0
 
 

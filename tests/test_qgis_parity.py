@@ -35,6 +35,8 @@ from test_qgis_plugin import (  # noqa: F401 - qgis_app is a fixture
 
 ROOT = Path(__file__).resolve().parents[1]
 CELL = ROOT.parent / "shared" / "data" / "real" / "noaa-enc-us4md81m" / "US4MD81M.000"
+# The session's QGIS (test_qgis_plugin's fixture, imported above) for every test here.
+pytestmark = pytest.mark.usefixtures("qgis_app")
 needs_cell = pytest.mark.skipif(not CELL.exists(), reason=f"{CELL} not present (../shared)")
 
 # Keys whose values are measured or name the run's own files, not the TIN.
@@ -136,7 +138,7 @@ def three_ways(cli_args, parameters, tmp_path) -> list[tuple[dict, dict]]:
 
 @needs_qgis
 @needs_cli
-def test_harbour_sample_same_tin_in_cli_plugin_and_qgis_process(qgis_app, tmp_path):
+def test_harbour_sample_same_tin_in_cli_plugin_and_qgis_process(tmp_path):
     cli_args = harbour_cli_args(tmp_path / "unused.gpkg")
     at = cli_args.index("-o")
     del cli_args[at : at + 2]
@@ -151,7 +153,7 @@ def test_harbour_sample_same_tin_in_cli_plugin_and_qgis_process(qgis_app, tmp_pa
 @needs_qgis
 @needs_cli
 @needs_cell
-def test_chart_cell_soundings_coverage_and_hazards_alike_everywhere(qgis_app, tmp_path):
+def test_chart_cell_soundings_coverage_and_hazards_alike_everywhere(tmp_path):
     """The issue's cell: SOUNDG with M_COVR as the boundary and the hazards: no sign given
     anywhere, the vertical datum from the cell (SDAT 12: MLLW)."""
     cell = str(CELL)
@@ -177,7 +179,7 @@ def test_chart_cell_soundings_coverage_and_hazards_alike_everywhere(qgis_app, tm
 
 @needs_qgis
 @needs_cell
-def test_soundg_needs_no_sign_in_qgis_and_datum_is_the_cells(qgis_app, tmp_path):
+def test_soundg_needs_no_sign_in_qgis_and_datum_is_the_cells(tmp_path):
     import processing
 
     out = tmp_path / "t.gpkg"
@@ -193,7 +195,7 @@ def test_soundg_needs_no_sign_in_qgis_and_datum_is_the_cells(qgis_app, tmp_path)
 
 
 @needs_qgis
-def test_rarely_used_parameters_are_advanced(qgis_app):
+def test_rarely_used_parameters_are_advanced():
     from qgis.core import QgsApplication, QgsProcessingParameterDefinition
 
     algorithm = QgsApplication.processingRegistry().algorithmById("tin_refine:buildtin")

@@ -364,9 +364,7 @@ def read_lines(
     )
 
 
-def read_hazards(
-    inp: LayerInput, *, vertical_datum: str | None = None
-) -> tuple[Points, int]:
+def read_hazards(inp: LayerInput, *, vertical_datum: str | None = None) -> tuple[Points, int]:
     """Charted hazards of a layer (S-57 UWTROC, WRECKS, OBSTRN, or a layer with a depth
     field such as VALSOU) as :class:`Points` with ``hazard`` set, and how many features
     had no depth (left out): the command line's ``--hazards``."""

@@ -79,6 +79,7 @@ def is_postgis(path: str | Path) -> bool:
 def _source(text: str) -> Path | DataSource:
     return DataSource(text) if is_gdal_source(text) else Path(text)
 
+
 # Which field names mean "depth, positive down" lives in tin_refine.field_rules (no
 # GDAL), shared with the QGIS plugin.
 _DEPTH_PATTERNS = DEPTH_PATTERNS

@@ -49,8 +49,10 @@ def main(cell: str, out: Path) -> None:
             append=out.exists(),
             dataset_options=None if out.exists() else {"VERSION": "1.3"},
         )
-    print(f"{out}: {len(coast)} coastline lines, "
-          f"{len(shapely.get_coordinates(coast))} vertices; {len(land)} land polygons")
+    print(
+        f"{out}: {len(coast)} coastline lines, "
+        f"{len(shapely.get_coordinates(coast))} vertices; {len(land)} land polygons"
+    )
 
 
 if __name__ == "__main__":
