@@ -227,6 +227,31 @@ def test_cli_compiles_two_overlapping_surveys_by_priority(tmp_path):
     contributor = dict(zip(meta["fields"], fields))["contributor"]
     assert set(contributor[xy[:, 0] > 370196]) == {f"{surveys}:new"}
     assert set(contributor[xy[:, 0] < 370190]) == {f"{surveys}:old"}
+    # the DEM's contributor band (band 4) and its table (GDAL's .aux.xml: a GeoTIFF RAT)
+    rasterio = pytest.importorskip("rasterio")
+    with rasterio.open(dem) as src:
+        assert src.count == 4 and src.descriptions[3] == "contributor"
+        band = src.read(4)
+        x0 = src.transform.c
+        cols = x0 + (np.arange(src.width) + 0.5) * 10
+        assert json.loads(src.tags()["CONTRIBUTORS"]) == rep["contributors"]
+    east = band[:, cols > 370205]
+    assert np.nanmax(east) == 1.0 and np.nanmin(east) == 1.0  # "new" everywhere it covers
+    west = band[:, cols < 370185]
+    assert np.nanmax(west) == 0.0  # "old" where only it surveyed
+    import xml.etree.ElementTree as ET
+
+    table = ET.parse(str(dem) + ".aux.xml").getroot()
+    rows = table.findall("./PAMRasterBand[@band='4']/GDALRasterAttributeTable/Row")
+    assert [[f.text for f in row] for row in rows] == [
+        ["0", f"{surveys}:old"], ["1", f"{surveys}:new"]
+    ]  # fmt: skip
+    assert str(dem) + ".aux.xml" in rep["dem"]["outputs"]
+    if shutil.which("gdalinfo"):  # GDAL itself reads it as the band's attribute table
+        info = json.loads(subprocess.run(["gdalinfo", "-json", str(dem)], capture_output=True,
+                                         text=True, check=True).stdout)  # fmt: skip
+        rat = info["rat"] if "rat" in info else info["bands"][3]["rat"]
+        assert [r["f"] for r in rat["row"]] == [[0, f"{surveys}:old"], [1, f"{surveys}:new"]]
     # a file named without a priority is priority 0, and "@" in a real file's name is kept
     odd = tmp_path / "odd@2.gpkg"
     shutil.copy(surveys, odd)

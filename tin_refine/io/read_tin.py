@@ -87,6 +87,12 @@ def read_tin(path: str | os.PathLike[str]) -> SurfaceTin:
             edges = _match(xyz[:, :2], ends, "constraint edge", path).reshape(-1, 2)
             kinds = _codes(efields.get("kind"), LINE_KINDS, len(egeoms), "edge kind", path)
     datum = layer_meta.get("vertical_datum")
+    contributor, contributors = None, ()
+    if vfields.get("contributor") is not None:
+        names = [str(x) for x in vfields["contributor"]]
+        contributors = tuple(dict.fromkeys(names))
+        lookup = {name: k for k, name in enumerate(contributors)}
+        contributor = np.array([lookup[n] for n in names], dtype=np.int32)
     return SurfaceTin(
         vertices=np.ascontiguousarray(xyz[:, :2]),
         z=np.ascontiguousarray(xyz[:, 2]),
@@ -96,6 +102,8 @@ def read_tin(path: str | os.PathLike[str]) -> SurfaceTin:
         constraint_kind=kinds,
         crs=info.get("crs"),
         vertical_datum=None if datum in (None, "", "unknown") else datum,
+        contributor=contributor,
+        contributors=contributors,
     )
 
 

@@ -126,6 +126,11 @@ class Grid:
     crs: str | None
     vertical_datum: str | None = None
     model: UncertaintyModel = field(default_factory=UncertaintyModel)
+    #: (ny, nx) int32 index into ``contributors`` of the input that gave each cell its
+    #: value (that of the owning triangle's corner nearest the cell's centre), -1 nodata;
+    #: None when the TIN does not know its contributors.
+    contributor: np.ndarray | None = None
+    contributors: tuple[str, ...] = ()
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -208,6 +213,7 @@ def grid_surface(
     else:
         x0, y_top, cell, nx, ny = grid_geometry(tin, cell, bounds)
     measured = np.asarray(tin.source) == VERTEX_SOURCES.index("sounding")
+    with_contributor = getattr(tin, "contributor", None) is not None
     raster = kernels.grid_tin(
         tin.vertices,
         tin.triangles,
@@ -218,10 +224,13 @@ def grid_surface(
         cell,
         nx,
         ny,
-        bands=("uncertainty", "flag"),
+        bands=("uncertainty", "flag", "triangle") if with_contributor else ("uncertainty", "flag"),
         model=(model.a, model.b, model.alpha, model.beta),
         threads=threads,
     )
+    contributor = None
+    if with_contributor:
+        contributor = _cell_contributor(tin, raster["triangle"], x0, y_top, cell)
     return Grid(
         elevation=raster["values"],
         uncertainty=raster["uncertainty"],
@@ -232,7 +241,26 @@ def grid_surface(
         crs=tin.crs,
         vertical_datum=tin.vertical_datum,
         model=model,
+        contributor=contributor,
+        contributors=tuple(tin.contributors) if with_contributor else (),
     )
+
+
+def _cell_contributor(
+    tin: SurfaceTin, triangle: np.ndarray, x0: float, y_top: float, cell: float
+) -> np.ndarray:
+    """The contributor of each cell: that of the owning triangle's corner nearest to the
+    cell's centre (the survey whose sounding the cell's value leans on most), -1 outside."""
+    out = np.full(triangle.shape, -1, dtype=np.int32)
+    rows, cols = np.nonzero(triangle >= 0)
+    corners = np.asarray(tin.triangles)[triangle[rows, cols]]
+    cx = x0 + (cols + 0.5) * cell
+    cy = y_top - (rows + 0.5) * cell
+    xy = np.asarray(tin.vertices)[corners]
+    d2 = (xy[..., 0] - cx[:, None]) ** 2 + (xy[..., 1] - cy[:, None]) ** 2
+    nearest = corners[np.arange(len(corners)), np.argmin(d2, axis=1)]
+    out[rows, cols] = np.asarray(tin.contributor)[nearest]
+    return out
 
 
 def _check_cell(cell: float | None) -> float:

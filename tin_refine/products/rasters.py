@@ -36,6 +36,7 @@ Formats (chosen by extension, or by ``format=``):
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import os
 import re
 import struct
@@ -72,11 +73,20 @@ def grid_format(path: str | os.PathLike[str], format: str | None = None) -> str:
 
 
 def output_paths(path: str | os.PathLike[str], format: str) -> list[Path]:
-    """Every file the writer of ``format`` creates for ``path``."""
+    """Every file the writer of ``format`` may create for ``path`` (a GeoTIFF's table of
+    contributors is GDAL's ``.aux.xml`` beside it, written when the grid has them)."""
     path = Path(path)
     if format == "nc":
         return [path, std_path(path)]
+    if format in ("tif", "cog"):
+        return [path, rat_path(path)]
     return [path]
+
+
+def rat_path(path: str | os.PathLike[str]) -> Path:
+    """``dem.tif`` → ``dem.tif.aux.xml``, where GDAL reads a GeoTIFF's attribute tables."""
+    path = Path(path)
+    return path.with_name(path.name + ".aux.xml")
 
 
 def std_path(path: str | os.PathLike[str]) -> Path:
@@ -118,7 +128,8 @@ def write_grid(
         "nc": write_netcdf,
     }[fmt]
     writer(grid, path, overwrite=overwrite)
-    return output_paths(path, fmt)
+    table = rat_path(path) if grid.contributor is None else None
+    return [p for p in output_paths(path, fmt) if p != table]
 
 
 # ---------------------------------------------------------------------------- metadata
@@ -162,11 +173,12 @@ def _write_tiff(grid: Grid, path: Path, driver: str, options: dict[str, str]) ->
     import rasterio
     from rasterio.transform import Affine
 
+    names = _band_names(grid)
     profile = {
         "driver": driver,
         "width": grid.nx,
         "height": grid.ny,
-        "count": 3,
+        "count": len(names),
         "dtype": "float32",
         "nodata": np.nan,
         "crs": grid.crs,
@@ -177,10 +189,55 @@ def _write_tiff(grid: Grid, path: Path, driver: str, options: dict[str, str]) ->
         dst.write(grid.elevation, 1)
         dst.write(grid.uncertainty, 2)
         dst.write(_flag_as_float(grid), 3)
-        dst.update_tags(AREA_OR_POINT="Area", **sign_tags(grid))
-        for band, name in enumerate(("elevation", "uncertainty", "flag"), start=1):
+        tags = sign_tags(grid)
+        if grid.contributor is not None:
+            dst.write(_contributor_as_float(grid), 4)
+            tags["CONTRIBUTORS"] = json.dumps(list(grid.contributors))
+        dst.update_tags(AREA_OR_POINT="Area", **tags)
+        for band, name in enumerate(names, start=1):
             dst.set_band_description(band, name)
-        dst.units = ("metre", "metre", "")
+        dst.units = ("metre", "metre", "", "")[: len(names)]
+
+
+def _band_names(grid: Grid) -> tuple[str, ...]:
+    base = ("elevation", "uncertainty", "flag")
+    return (*base, "contributor") if grid.contributor is not None else base
+
+
+def _contributor_as_float(grid: Grid) -> np.ndarray:
+    out = grid.contributor.astype(np.float32)
+    out[grid.contributor < 0] = np.nan
+    return out
+
+
+def contributor_table_xml(grid: Grid) -> str:
+    """GDAL's raster attribute table of the contributor band (band 4) as the ``.aux.xml``
+    GDAL reads beside a GeoTIFF: ``Value`` (the band's value) and ``contributor`` (the
+    input's name), one row per contributor."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.Element("PAMDataset")
+    band = ET.SubElement(root, "PAMRasterBand", band="4")
+    table = ET.SubElement(band, "GDALRasterAttributeTable", tableType="thematic")
+    # GDAL's field types (0 integer, 2 string) and usages (5 min-max value, 2 name).
+    for index, (name, kind, usage) in enumerate((("Value", 0, 5), ("contributor", 2, 2))):
+        field = ET.SubElement(table, "FieldDefn", index=str(index))
+        ET.SubElement(field, "Name").text = name
+        ET.SubElement(field, "Type").text = str(kind)
+        ET.SubElement(field, "Usage").text = str(usage)
+    for row, name in enumerate(grid.contributors):
+        element = ET.SubElement(table, "Row", index=str(row))
+        ET.SubElement(element, "F").text = str(row)
+        ET.SubElement(element, "F").text = name
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _write_contributor_table(grid: Grid, path: Path, overwrite: bool) -> None:
+    if grid.contributor is None:
+        return
+    with atomic_path(rat_path(path), overwrite=overwrite) as tmp:
+        tmp.write_text(contributor_table_xml(grid), encoding="utf-8")
 
 
 def write_geotiff(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
@@ -195,6 +252,7 @@ def write_geotiff(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool =
     }
     with atomic_path(Path(path), overwrite=overwrite) as tmp:
         _write_tiff(grid, tmp, "GTiff", options)
+    _write_contributor_table(grid, Path(path), overwrite)
 
 
 def write_cog(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
@@ -209,6 +267,7 @@ def write_cog(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = Fal
     }
     with atomic_path(Path(path), overwrite=overwrite) as tmp:
         _write_tiff(grid, tmp, "COG", options)
+    _write_contributor_table(grid, Path(path), overwrite)
 
 
 # ---------------------------------------------------------------------------- BAG
