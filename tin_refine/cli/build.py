@@ -43,10 +43,13 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "-o",
         "--output",
-        type=Path,
+        type=output_target,
         action="append",
         required=True,
-        help="output TIN, format by extension: .gpkg, .shp, .xml (LandXML), .2dm; repeatable",
+        help="output TIN, format by extension: .gpkg, .shp, .xml (LandXML), .2dm, or a "
+        "PostGIS database, PG:CONNECTION|layername=[SCHEMA.]PREFIX (tables PREFIX_triangles, "
+        "PREFIX_vertices, PREFIX_constraint_edges, PREFIX_metadata, in one transaction); "
+        "repeatable",
     )
     p.add_argument(
         "--breaklines",
@@ -161,6 +164,24 @@ def add_parser(sub: Any) -> None:
     grid_cli.add_dem_options(p)
     add_output_flags(p)
     p.set_defaults(run=run, done=done)
+
+
+def output_target(text: str) -> Path:
+    """A file path, or a PostGIS target kept as the text GDAL would take."""
+    from ..io.layers import DataSource, is_postgis
+
+    return DataSource(text) if is_postgis(text) else Path(text)  # type: ignore[return-value]
+
+
+def shown(out: Any) -> str:
+    """An output as messages and the report name it (a database's password hidden)."""
+    from ..io.layers import is_postgis
+
+    if is_postgis(out):
+        from ..io.postgis import _shown
+
+        return _shown(str(out))
+    return str(out)
 
 
 def done(args: argparse.Namespace, summary: dict[str, Any]) -> str:
@@ -300,9 +321,16 @@ def check_outputs(args: argparse.Namespace, inputs: list[Path]) -> list[Path]:
     """Every output of ``args`` checked (format, directory, inputs, existing, modules)
     and reserved, before anything is read; returns every file the build may write."""
     from ..io import writers
+    from ..io.layers import is_postgis
 
     targets: list[Path] = []
     for out in args.output:
+        if is_postgis(out):
+            need_module("psycopg", f"writing {shown(out)}")
+            from ..io import postgis
+
+            postgis.check_output(str(out), args.overwrite)
+            continue
         fmt = writers.format_for(out)
         for module in writers.MODULES[fmt]:
             need_module(module, f"writing {out}")
@@ -320,12 +348,14 @@ def check_outputs(args: argparse.Namespace, inputs: list[Path]) -> list[Path]:
             raise CliError(f"{args.report_html}: --report-html writes HTML: give it a .html name")
         check_report_output(args.report_html, inputs, args.overwrite)
         targets.append(args.report_html)
-    parts = [p for out in args.output for p in writers.output_files(out) if p not in targets]
+    files = [out for out in args.output if not is_postgis(out)]
+    parts = [p for out in files for p in writers.output_files(out) if p not in targets]
     return reserve_outputs(args, inputs, targets) + parts
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     from ..io.crs import geodesic_summary
+    from ..io.layers import is_postgis
     from ..io.writers import write_tin
 
     started = time.perf_counter()
@@ -370,7 +400,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         log.progress("write", 0.0)
         write_started = time.perf_counter()
         for out in args.output:
-            write_tin(surface, out, overwrite=args.overwrite, inputs=inputs)
+            if is_postgis(out):
+                from ..io import postgis
+
+                postgis.write_tin(surface, str(out), overwrite=args.overwrite)
+            else:
+                write_tin(surface, out, overwrite=args.overwrite, inputs=inputs)
         log.progress("write", 1.0)
         write_seconds = time.perf_counter() - write_started
         geodesic_figures = geodesic.result()
@@ -383,7 +418,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "total_with_io": time.perf_counter() - started,
     }
     summary["inputs"] = survey.input_summary()
-    summary["outputs"] = [str(o) for o in args.output]
+    summary["outputs"] = [shown(o) for o in args.output]
     if args.dem is not None:
         summary["dem"] = grid_cli.write_dem(surface, args, inputs)
         summary["outputs"] += summary["dem"]["outputs"]

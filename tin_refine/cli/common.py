@@ -18,7 +18,9 @@ from typing import Any
 #: How to get the optional modules the I/O needs (``pyproject.toml``'s ``io`` extra).
 IO_EXTRA = 'pip install "tin-refine[io]"'
 #: Modules of the ``io`` extra, by the name they are imported as.
-IO_MODULES = ("pyogrio", "pyarrow", "shapely", "pyproj", "matplotlib", "rasterio", "h5py")
+IO_MODULES = (
+    "pyogrio", "pyarrow", "shapely", "pyproj", "matplotlib", "rasterio", "h5py", "psycopg",
+)  # fmt: skip
 
 
 class CliError(Exception):

@@ -35,7 +35,7 @@ import threading
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from ..errors import OutputError, TinRefineError
 
@@ -319,6 +319,7 @@ class OutputRun:
     _reserved: list[Path] = field(default_factory=list)
     _pending: list[_Pending] = field(default_factory=list)
     _temporaries: list[Path] = field(default_factory=list)
+    _transactions: list[Any] = field(default_factory=list)
     committed: list[Path] = field(default_factory=list)
 
     def reserve(
@@ -349,6 +350,12 @@ class OutputRun:
     def defer(self, tmp: Path, target: Path, overwrite: bool) -> None:
         self._pending.append(_Pending(tmp, target, overwrite))
 
+    def defer_transaction(self, transaction: Any) -> None:
+        """A database transaction written in full but not committed (an object with
+        ``commit()`` and ``rollback()``): committed after every file of the run is in
+        place, rolled back if the run fails, as a file output would be removed."""
+        self._transactions.append(transaction)
+
     def commit(self) -> list[Path]:
         """Renames every written output into place; on a failure, removes the ones
         this commit renamed and raises."""
@@ -361,6 +368,10 @@ class OutputRun:
                 for p in self._pending:
                     install(p.tmp, p.target, p.overwrite)
                     done.append(p.target)
+                # Databases last: a commit that fails leaves no file behind either.
+                while self._transactions:
+                    self._transactions[0].commit()
+                    self._transactions.pop(0)
             except BaseException:
                 for target in done:
                     with contextlib.suppress(OSError):
@@ -373,6 +384,10 @@ class OutputRun:
     def abort(self) -> None:
         """Removes every temporary this run made and not yet renamed."""
         with signals_deferred():
+            for transaction in self._transactions:
+                with contextlib.suppress(Exception):
+                    transaction.rollback()
+            self._transactions.clear()
             for p in self._pending:
                 _remove(p.tmp)
             self._pending.clear()
