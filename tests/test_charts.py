@@ -341,3 +341,21 @@ def test_library_warnings_are_one_line_each_in_the_report_and_with_v(tmp_path):
     assert len(shown) == sum("corrupt or missing geometry" in line for line in lines)
     assert all(ln.startswith("tin-refine: warning: ") for ln in shown)
     assert ".py:" not in verbose.stderr
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        ROOT / "sample_surveys" / "synthetic_harbour" / "harbour.gpkg",
+        ROOT / "sample_surveys" / "noaa_us4md81m" / "cove_point.gpkg",
+        ROOT / "tests" / "data" / "noaa_coalne_cut" / "coast_cut.gpkg",
+    ],
+)
+def test_bundled_geopackages_are_version_1_3(path):
+    """QGIS 3.22's GDAL 3.6 warns on GeoPackage 1.4 that it "may only be partially
+    supported"; the samples are written as 1.3 (SQLite user_version 10300)."""
+    import sqlite3
+
+    with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as db:
+        assert db.execute("PRAGMA user_version").fetchone()[0] == 10300
+        assert db.execute("PRAGMA application_id").fetchone()[0] == 0x47504B47  # "GPKG"

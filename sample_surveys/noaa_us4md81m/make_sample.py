@@ -91,6 +91,9 @@ def write_gpkg(cell: str, out: Path) -> None:
             crs="EPSG:4326",
             append=out.exists(),
             layer_metadata=LAYER_METADATA,
+            # GeoPackage 1.3, not GDAL's default 1.4: QGIS 3.22's GDAL 3.6 (Debian 12)
+            # warns that 1.4 "may only be partially supported".
+            dataset_options=None if out.exists() else {"VERSION": "1.3"},
         )
 
     snd = s57.read_soundings(cell)

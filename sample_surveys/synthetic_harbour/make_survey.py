@@ -152,6 +152,9 @@ def write(path: Path) -> None:
             crs=CRS,
             append=path.exists(),
             layer_options={"SPATIAL_INDEX": "NO"},
+            # GeoPackage 1.3, not GDAL's default 1.4: QGIS 3.22's GDAL 3.6 (Debian 12)
+            # warns that 1.4 "may only be partially supported".
+            dataset_options=None if path.exists() else {"VERSION": "1.3"},
         )
 
     layer(
