@@ -138,7 +138,8 @@ report_html = "out/h.html"
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     names = sorted(p.name for p in (job / "out").iterdir())
-    assert names == ["h.gpkg", "h.html", "h.json", "h.tif", "h.xml"]
+    # the DEM's contributor table is GDAL's .aux.xml beside it
+    assert names == ["h.gpkg", "h.html", "h.json", "h.tif", "h.tif.aux.xml", "h.xml"]
     assert json.loads((elsewhere / "r.json").read_text())["surveys"][0]["ok"]  # --results: cwd
     assert sorted(p.name for p in elsewhere.iterdir()) == ["r.json"]
 

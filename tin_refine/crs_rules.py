@@ -39,6 +39,17 @@ def utm_zones(lonlat_extent: tuple[float, float, float, float]) -> list[int]:
     return list(range(utm_zone(west), utm_zone(east) + 1))
 
 
+def union_box(boxes: list[tuple[float, float, float, float]]) -> tuple[float, ...]:
+    """``(west, south, east, north)`` holding every box."""
+    box = np.asarray(boxes, dtype=np.float64)
+    return (
+        float(box[:, 0].min()),
+        float(box[:, 1].min()),
+        float(box[:, 2].max()),
+        float(box[:, 3].max()),
+    )
+
+
 def wgs84_utm_code(lonlat_extent: tuple[float, float, float, float]) -> int:
     """EPSG code of the WGS 84 UTM zone holding the extent's centre (326zz / 327zz)."""
     west, south, east, north = lonlat_extent
@@ -66,3 +77,22 @@ def vertical_datum(inputs: list[Any]) -> str | None:
         listed = ", ".join(f"{source}: {datum}" for datum, source in stated.items())
         raise SurveyError(f"inputs are on different vertical datums ({listed})")
     return next(iter(stated), None)
+
+
+def geodesic_figures(
+    extent: tuple[float, ...], area: float, perimeter: float, area_of: str, ellipsoid: Any
+) -> dict[str, Any]:
+    """The report's ``geodesic`` entry: the extent in degrees, the area and perimeter of
+    the soundings' hull (``area_of`` says which figure it is) on ``ellipsoid``."""
+    west, south, east, north = extent
+    return {
+        "west": west,
+        "south": south,
+        "east": east,
+        "north": north,
+        "area_m2": abs(float(area)),
+        "perimeter_m": float(perimeter),
+        "area_of": f"soundings' {area_of}",
+        "utm_zones": utm_zones(extent),
+        "ellipsoid": ellipsoid,
+    }

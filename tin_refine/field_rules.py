@@ -114,3 +114,17 @@ def hazard_vertices(
         repeat = ~first & (same_as_previous | closes)
     keep = ~repeat
     return coords[keep], feature[keep], value[keep], without_depth
+
+
+def line_z(
+    z: np.ndarray, z_from: str | None, z_positive: str | None, where: str, hint: str,
+    fid: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """Elevations of a line's vertices: a 2-D line (Z NaN from the geometry) keeps NaN, the
+    pipeline gives it Z; any Z it carries (a field's, a 3-D geometry's) needs its sign
+    (:func:`apply_sign`) and may not be NaN (:func:`check_finite_z`, ``fid`` per vertex)."""
+    if z_from is None and np.isnan(z).all():
+        return z
+    z = apply_sign(z, z_from, z_positive, where, hint)
+    check_finite_z(z, fid, where)
+    return z

@@ -25,7 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from tin_refine.errors import InputError, OutputError
-from tin_refine.products.grid import FLAG_MEASURED, FLAG_NODATA, Grid, UncertaintyModel
+from tin_refine.products.grid import (
+    FLAG_NODATA,
+    Grid,
+    UncertaintyModel,
+    check_cell_size,
+)
+from tin_refine.products.grid import summary as grid_summary
 
 #: GeoTIFF creation options of the command line's writer (``rasters.write_geotiff``).
 GTIFF_OPTIONS = (
@@ -43,14 +49,8 @@ EXTENSIONS = (".tif", ".tiff")
 
 def check_cell(value, name: str = "CELL_SIZE") -> float:
     """A cell size as float, or :class:`InputError` in one line (the command line's rule
-    for ``--cell``)."""
-    try:
-        cell = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    if not (math.isfinite(cell) and cell > 0):
-        raise InputError(f"{name} must be a positive number, got {value!r}")
-    return cell
+    for ``--cell``, one function: ``tin_refine.products.grid.check_cell_size``)."""
+    return check_cell_size(value, name)
 
 
 def check_destination(path: str, name: str = "OUTPUT_DEM") -> None:
@@ -124,27 +124,8 @@ def grid(
 
 
 def summary(g: Grid) -> dict:
-    """The command line's grid figures (``cli/grid.grid_and_write``)."""
-    valid = g.valid
-    elevation, uncertainty = g.elevation[valid], g.uncertainty[valid]
-
-    def span(a: np.ndarray):
-        return [float(a.min()), float(a.max())] if a.size else None
-
-    return {
-        "nx": g.nx,
-        "ny": g.ny,
-        "cell": g.cell,
-        "geotransform": list(g.geotransform),
-        "crs": g.crs,
-        "vertical_datum": g.vertical_datum,
-        "cells": g.nx * g.ny,
-        "valid_cells": int(valid.sum()),
-        "measured_adjacent_cells": int((g.flag == FLAG_MEASURED).sum()),
-        "elevation_range": span(elevation),
-        "uncertainty_range": span(uncertainty),
-        "uncertainty_model": g.model.describe(),
-    }
+    """The command line's grid figures (``tin_refine.products.grid.summary``)."""
+    return grid_summary(g)
 
 
 def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:

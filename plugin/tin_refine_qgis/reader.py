@@ -47,6 +47,7 @@ from tin_refine.field_rules import (
     check_finite_z,
     find_field,
     hazard_vertices,
+    line_z,
     listing,
     pick_depth_field,
 )
@@ -349,9 +350,8 @@ def read_lines(
     np.cumsum(counts, out=parts[1:])
     coords = np.concatenate(pieces) if pieces else np.empty((0, 3))
     z = coords[:, 2].copy() if z_from is None else np.repeat(piece_value, counts)
-    if z_from is not None or not np.isnan(z).all():  # a 2-D line keeps Z = NaN
-        z = apply_sign(z, z_from, z_positive, where, f"set {sign_option} to up or down")
-        check_finite_z(z, np.repeat(fid_per_part, counts), where)
+    hint = f"set {sign_option} to up or down"
+    z = line_z(z, z_from, z_positive, where, hint, np.repeat(fid_per_part, counts))
     return Lines(
         xy=np.ascontiguousarray(coords[:, :2]),
         z=np.ascontiguousarray(z),

@@ -118,13 +118,7 @@ def lonlat_extent(
         boxes.append(
             (np.nanmin(xy[:, 0]), np.nanmin(xy[:, 1]), np.nanmax(xy[:, 0]), np.nanmax(xy[:, 1]))
         )
-    box = np.asarray(boxes, dtype=np.float64)
-    return (
-        float(box[:, 0].min()),
-        float(box[:, 1].min()),
-        float(box[:, 2].max()),
-        float(box[:, 3].max()),
-    )
+    return crs_rules.union_box(boxes)
 
 
 def transform_xy(xy: np.ndarray, transform: QgsCoordinateTransform) -> np.ndarray:
@@ -228,15 +222,10 @@ def geodesic_summary(
     measure = QgsDistanceArea()
     measure.setSourceCrs(target, context)
     measure.setEllipsoid(target.ellipsoidAcronym() or "WGS84")
-    west, south, east, north = extent
-    return {
-        "west": west,
-        "south": south,
-        "east": east,
-        "north": north,
-        "area_m2": abs(float(measure.measureArea(polygon))),
-        "perimeter_m": float(measure.measurePerimeter(polygon)),
-        "area_of": f"soundings' {area_of}",
-        "utm_zones": utm_zones(extent),
-        "ellipsoid": measure.ellipsoid(),
-    }
+    return crs_rules.geodesic_figures(
+        extent,
+        measure.measureArea(polygon),
+        measure.measurePerimeter(polygon),
+        area_of,
+        measure.ellipsoid(),
+    )

@@ -4,11 +4,11 @@ GMT netCDF) out. Also the ``--dem`` step of ``tin-refine build``."""
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from pathlib import Path
 from typing import Any
 
+from ..errors import InputError
 from .common import CliError, Log, add_output_flags, need_module, reserve_outputs
 
 FORMAT_CHOICES = ("tif", "cog", "bag", "s102", "nc")
@@ -65,13 +65,13 @@ def done(args: argparse.Namespace, summary: dict[str, Any]) -> str:
 
 
 def parse_cell(text: Any) -> float:
+    """``--cell``, by the rule the plugin's ``CELL_SIZE`` follows too."""
+    from ..products.grid import check_cell_size
+
     try:
-        cell = float(text)
-    except (TypeError, ValueError):
-        raise CliError(f"--cell must be a number, got {text!r}") from None
-    if not (math.isfinite(cell) and cell > 0):
-        raise CliError(f"--cell must be a positive number, got {text!r}")
-    return cell
+        return check_cell_size(text, "--cell")
+    except InputError as exc:
+        raise CliError(str(exc)) from None
 
 
 def _bounds(values: list[str] | None) -> tuple[float, ...] | None:
@@ -112,9 +112,8 @@ def grid_and_write(
     inputs: list[Path] = (),
 ) -> dict[str, Any]:
     """Grid ``surface`` and write it; the summary figures of the grid."""
-    import numpy as np
-
-    from ..products.grid import FLAG_MEASURED, UncertaintyModel, grid_surface
+    from ..products.grid import UncertaintyModel, grid_surface
+    from ..products.grid import summary as grid_summary
     from ..products.rasters import write_grid
 
     started = time.perf_counter()
@@ -123,25 +122,8 @@ def grid_and_write(
     )
     gridded = time.perf_counter()
     written = write_grid(grid, output, format=fmt, overwrite=overwrite, inputs=inputs)
-    valid = grid.valid
-    elevation, uncertainty = grid.elevation[valid], grid.uncertainty[valid]
-
-    def span(a: np.ndarray) -> list[float] | None:
-        return [float(a.min()), float(a.max())] if a.size else None
-
     return {
-        "nx": grid.nx,
-        "ny": grid.ny,
-        "cell": grid.cell,
-        "geotransform": list(grid.geotransform),
-        "crs": grid.crs,
-        "vertical_datum": grid.vertical_datum,
-        "cells": grid.nx * grid.ny,
-        "valid_cells": int(valid.sum()),
-        "measured_adjacent_cells": int((grid.flag == FLAG_MEASURED).sum()),
-        "elevation_range": span(elevation),
-        "uncertainty_range": span(uncertainty),
-        "uncertainty_model": grid.model.describe(),
+        **grid_summary(grid),
         "outputs": [str(p) for p in written],
         "seconds": gridded - started,
         "write_seconds": time.perf_counter() - gridded,

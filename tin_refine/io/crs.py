@@ -140,18 +140,8 @@ def geodesic_summary(survey: Survey) -> dict[str, Any]:
     hull_lon, hull_lat = to_lonlat.transform(ring[:, 0], ring[:, 1])
     geod = crs.get_geod() or pyproj.Geod(ellps="WGS84")
     area, perimeter = geod.polygon_area_perimeter(hull_lon, hull_lat)
-    west, south, east, north = extent
-    return {
-        "west": west,
-        "south": south,
-        "east": east,
-        "north": north,
-        "area_m2": abs(float(area)),
-        "perimeter_m": float(perimeter),
-        "area_of": f"soundings' {area_of}",
-        "utm_zones": utm_zones(extent),
-        "ellipsoid": geographic.ellipsoid.name if geographic.ellipsoid else None,
-    }
+    ellipsoid = geographic.ellipsoid.name if geographic.ellipsoid else None
+    return crs_rules.geodesic_figures(extent, area, perimeter, area_of, ellipsoid)
 
 
 # --- helpers ------------------------------------------------------------------------------
@@ -215,13 +205,7 @@ def _lonlat_extent(
                 x = np.array([x.min() - _BOX_MARGIN, x.max() + _BOX_MARGIN])
                 y = np.array([y.min() - _BOX_MARGIN, y.max() + _BOX_MARGIN])
         boxes.append((np.nanmin(x), np.nanmin(y), np.nanmax(x), np.nanmax(y)))
-    box = np.asarray(boxes, dtype=np.float64)
-    return (
-        float(box[:, 0].min()),
-        float(box[:, 1].min()),
-        float(box[:, 2].max()),
-        float(box[:, 3].max()),
-    )
+    return crs_rules.union_box(boxes)
 
 
 def _box_boundary(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import s57_rules
 from ..errors import SurveyError
-from ..field_rules import apply_sign, check_finite_z, hazard_vertices, listing
+from ..field_rules import apply_sign, check_finite_z, hazard_vertices, line_z, listing
 from ..survey import LINE_KINDS, Lines, Points
 from . import layers
 
@@ -185,10 +185,7 @@ def read_lines(
             )
     else:
         z = layer.values[piece_feature][index]
-    # A 2-D line keeps Z = NaN (the pipeline gives it Z); any Z it does carry needs a sign.
-    if z_from is not None or not np.isnan(z).all():
-        z = apply_sign(z, z_from, z_positive, where, _SIGN_OPTION)
-        check_finite_z(z, vertex_fid, where)
+    z = line_z(z, z_from, z_positive, where, _SIGN_OPTION, vertex_fid)
     return Lines(
         xy=np.ascontiguousarray(coords[:, :2]),
         z=np.ascontiguousarray(z),

@@ -52,6 +52,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -261,6 +262,42 @@ def _cell_contributor(
     nearest = corners[np.arange(len(corners)), np.argmin(d2, axis=1)]
     out[rows, cols] = np.asarray(tin.contributor)[nearest]
     return out
+
+
+def check_cell_size(value: Any, name: str = "cell size") -> float:
+    """A user's cell size as float, or a one-line InputError naming the parameter
+    (``--cell`` on the command line, ``CELL_SIZE`` in QGIS): both front ends' rule."""
+    try:
+        cell = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if not (math.isfinite(cell) and cell > 0):
+        raise InputError(f"{name} must be a positive number, got {value!r}")
+    return cell
+
+
+def summary(grid: Grid) -> dict[str, Any]:
+    """The report's figures of a grid, as both front ends give them."""
+    valid = grid.valid
+    elevation, uncertainty = grid.elevation[valid], grid.uncertainty[valid]
+
+    def span(a: np.ndarray) -> list[float] | None:
+        return [float(a.min()), float(a.max())] if a.size else None
+
+    return {
+        "nx": grid.nx,
+        "ny": grid.ny,
+        "cell": grid.cell,
+        "geotransform": list(grid.geotransform),
+        "crs": grid.crs,
+        "vertical_datum": grid.vertical_datum,
+        "cells": grid.nx * grid.ny,
+        "valid_cells": int(valid.sum()),
+        "measured_adjacent_cells": int((grid.flag == FLAG_MEASURED).sum()),
+        "elevation_range": span(elevation),
+        "uncertainty_range": span(uncertainty),
+        "uncertainty_model": grid.model.describe(),
+    }
 
 
 def _check_cell(cell: float | None) -> float:
