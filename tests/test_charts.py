@@ -359,3 +359,23 @@ def test_bundled_geopackages_are_version_1_3(path):
     with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as db:
         assert db.execute("PRAGMA user_version").fetchone()[0] == 10300
         assert db.execute("PRAGMA application_id").fetchone()[0] == 0x47504B47  # "GPKG"
+
+
+def test_a_job_file_lists_surveys_by_priority(tmp_path):
+    from tin_refine.cli.batch import survey_argv
+
+    entry = {
+        "soundings": [{"source": "a.gpkg:s", "priority": 1}, "b.gpkg:s@2"],
+        "coverage": ["b.gpkg:cover@2"],
+        "hazards": ["cell.000"],
+        "output": ["out/t.gpkg", "PG:dbname=x|layername=hydro.t"],
+    }
+    argv = survey_argv(entry, {}, tmp_path, "job.toml [[survey]] 1")
+    assert argv[:3] == ["build", f"{tmp_path}/a.gpkg:s@1", f"{tmp_path}/b.gpkg:s@2"]
+    assert argv[argv.index("--coverage") + 1] == f"{tmp_path}/b.gpkg:cover@2"
+    assert argv[argv.index("--hazards") + 1] == f"{tmp_path}/cell.000"
+    assert "PG:dbname=x|layername=hydro.t" in argv  # a database is no file beside the job
+    from tin_refine.cli.common import CliError
+
+    with pytest.raises(CliError, match="needs 'source'"):
+        survey_argv({"soundings": [{"priority": 2}], "output": "t.gpkg"}, {}, tmp_path, "job")

@@ -348,6 +348,8 @@ class BuildTinAlgorithm(CoreAlgorithm):
 
         transforms = context.transformContext()
         report["geodesic"] = working_crs.geodesic_summary(survey, target, transforms)
+        for warning in report.get("warnings", []):  # an open coastline end, once
+            feedback.reportError(warning, fatalError=False)
         feedback.pushInfo(
             f"{report['soundings_read']} soundings ({report['soundings_merged']} merged), "
             f"{report['steiner_added']} Steiner points -> {report['triangles']} triangles"

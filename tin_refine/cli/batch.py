@@ -2,8 +2,10 @@
 
 A job file lists surveys; each takes the options of ``tin-refine build`` with ``-`` written
 ``_``, and ``[defaults]`` applies to all. Every path in it (soundings, breaklines,
-contours, coastline, boundary, output, dem, report, report_html) is relative to the job
-file's directory::
+contours, coastline, boundary, hazards, coverage, output, dem, report, report_html) is
+relative to the job file's directory (a ``PG:`` database or a ``/vsi...`` path is taken as
+it is). Several surveys compiled by priority are a list, ``"FILE:LAYER@2"`` or tables
+``{source = "FILE:LAYER", priority = 2}``::
 
     jobs = 2                       # surveys run at once (``--jobs`` overrides)
     timeout = 3600                 # seconds a survey may run (``--timeout`` overrides)
@@ -19,6 +21,14 @@ file's directory::
     coastline = ["harbour.gpkg:coastline", "harbour.gpkg:land"]
     output = "out/harbour.gpkg"
     report = "out/harbour.json"    # that survey's JSON summary (optional)
+
+    [[survey]]
+    name = "bay"                   # two surveys, the 2024 one wins where it was made
+    soundings = [{source = "bay_1998.gpkg:soundings", priority = 1},
+                 {source = "bay_2024.gpkg:soundings", priority = 2}]
+    coverage = ["bay_2024.gpkg:coverage@2"]
+    hazards = ["US4MD81M.000"]
+    output = "out/bay.gpkg"
 
 Each survey runs in a fresh process: one that fails, crashes (a signal: SIGSEGV,
 SIGKILL, ...) or runs past its timeout (stopped with SIGTERM, then SIGKILL) is reported
@@ -47,14 +57,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..io.layers import is_gdal_source
 from .common import CliError, add_log_flags, one_line, reserve_outputs, write_text_atomic
 from .signals import held
 
 _PATH_KEYS = (
-    "soundings", "breaklines", "contours", "coastline", "boundary", "output", "dem",
-    "report", "report_html",
+    "soundings", "breaklines", "contours", "coastline", "boundary", "hazards", "coverage",
+    "output", "dem", "report", "report_html",
 )  # fmt: skip
-_LIST_KEYS = ("soundings", "breaklines", "contours", "coastline", "boundary", "output")
+_LIST_KEYS = (
+    "soundings", "breaklines", "contours", "coastline", "boundary", "hazards", "coverage",
+    "output",
+)  # fmt: skip
 _FLAG_KEYS = ("check", "overwrite")
 #: Keys of a survey entry that are the batch's, not options of ``tin-refine build``.
 _BATCH_KEYS = ("name", "timeout")
@@ -125,8 +139,11 @@ def survey_argv(
     argv = ["build"]
     for key, value in merged.items():
         values = value if isinstance(value, list) else [value]
+        if key in ("soundings", "coverage"):
+            values = [_with_priority(v, where, key) for v in values]
         if key in _PATH_KEYS:
-            values = [str(base / str(v)) for v in values]
+            # A database or virtual path is no file beside the job.
+            values = [str(v) if is_gdal_source(str(v)) else str(base / str(v)) for v in values]
         if key == "soundings":
             argv[1:1] = values
             continue
@@ -140,6 +157,21 @@ def survey_argv(
         for v in values:
             argv.extend([flag, str(v)])
     return argv
+
+
+def _with_priority(value: Any, where: str, key: str) -> str:
+    """A survey as ``"FILE[:LAYER][@PRIORITY]"``, or a table ``{source = "...", priority =
+    N}`` (the job file's list of surveys by priority)."""
+    if not isinstance(value, dict):
+        return str(value)
+    if "source" not in value:
+        raise CliError(f"{where}: a {key} table needs 'source' (and 'priority')")
+    unknown = set(value) - {"source", "priority"}
+    if unknown:
+        raise CliError(f"{where}: unknown key {min(unknown)!r} in a {key} table")
+    if "priority" not in value:
+        return str(value["source"])
+    return f"{value['source']}@{int(value['priority'])}"
 
 
 @dataclass
