@@ -870,7 +870,7 @@ def test_triangle_attributes_are_the_gpkg_writers():
 # --- TIN to DEM and Contours / depth areas, on the TIN the plugin built ----------------------
 
 GRID_CELL = 5.0
-DEM_BANDS = ("elevation", "uncertainty", "flag")
+DEM_BANDS = ("elevation", "uncertainty", "flag", "contributor")
 
 
 def gpkg_table(path: Path, table: str) -> str:
@@ -926,10 +926,20 @@ def read_dem(path: Path) -> dict:
         "names": [b.GetDescription() for b in bands],
         "units": [b.GetUnitType() for b in bands],
         "arrays": [b.ReadAsArray() for b in bands],
+        "tables": [_table_rows(b.GetDefaultRAT()) for b in bands],
     }
 
 
+def _table_rows(rat) -> list[tuple] | None:
+    """A band's raster attribute table as rows of its values, None without one."""
+    if rat is None:
+        return None
+    columns = range(rat.GetColumnCount())
+    return [tuple(rat.GetValueAsString(r, c) for c in columns) for r in range(rat.GetRowCount())]
+
+
 def assert_same_cells(ours: dict, theirs: dict) -> None:
+    assert len(ours["arrays"]) == len(theirs["arrays"])
     for a, b in zip(ours["arrays"], theirs["arrays"]):
         assert a.dtype == b.dtype == np.float32
         np.testing.assert_array_equal(a.view(np.uint32), b.view(np.uint32))  # bit for bit
@@ -971,24 +981,30 @@ def test_tin_to_dem_geotiff(harbour_tin):
     )
     assert results["OUTPUT_DEM"] == str(path)
     dem = read_dem(path)
-    assert dem["count"] == 3 and dem["types"] == ["Float32"] * 3
+    # the build's vertices layer names each vertex's input: a contributor band
+    assert dem["count"] == 4 and dem["types"] == ["Float32"] * 4
     assert dem["epsg"] == "32618"
     x0, cell, _, y_top, _, neg = dem["geotransform"]
     assert (cell, neg) == (GRID_CELL, -GRID_CELL)
     assert x0 % GRID_CELL == 0 and y_top % GRID_CELL == 0  # the TIN's extent, snapped
     assert dem["size"] == (results["NX"], results["NY"])
     assert all(np.isnan(v) for v in dem["nodata"])
-    assert dem["names"] == list(DEM_BANDS) and dem["units"] == ["metre", "metre", ""]
-    assert dem["blocks"] == [[256, 256]] * 3
+    assert dem["names"] == list(DEM_BANDS) and dem["units"] == ["metre", "metre", "", ""]
+    assert dem["blocks"] == [[256, 256]] * 4
     assert dem["structure"]["COMPRESSION"] == "DEFLATE"
     meta = dem["metadata"]
     assert meta["Z_POSITIVE"] == "up" and meta["VERTICAL_UNITS"] == "metre"
     assert meta["AREA_OR_POINT"] == "Area" and "VERTICAL_DATUM" in meta
     assert "S-44 order 1a" in meta["UNCERTAINTY"]
-    elevation, uncertainty, flag = dem["arrays"]
+    elevation, uncertainty, flag, contributor = dem["arrays"]
     valid = ~np.isnan(elevation)
     assert valid.sum() == results["VALID_CELLS"] > 0
     assert (np.isnan(uncertainty) == ~valid).all() and (np.isnan(flag) == ~valid).all()
+    names = json.loads(meta["CONTRIBUTORS"])
+    assert names == json.loads(build["REPORT"])["contributors"]
+    assert (np.isnan(contributor) == ~valid).all()
+    assert names[int(np.bincount(contributor[valid].astype(int)).argmax())].endswith(":soundings")
+    assert dem["tables"][3] == [(str(k), name) for k, name in enumerate(names)]
     assert set(np.unique(flag[valid])) == {1.0, 2.0}
     assert (flag == 1).sum() == results["MEASURED_ADJACENT_CELLS"]
     assert -12.5 < np.nanmin(elevation) and np.nanmax(elevation) <= 0.0  # the harbour's water
@@ -1019,13 +1035,18 @@ def test_tin_to_dem_equals_cli_grid(harbour_tin, tmp_path):
     assert proc.returncode == 0, proc.stderr
     ours, cli = read_dem(mine), read_dem(theirs)
     for key in ("count", "size", "geotransform", "epsg", "metadata", "nodata", "types", "blocks",
-                "names", "units"):  # fmt: skip
+                "names", "units", "tables"):  # fmt: skip
         if key == "nodata":
             assert all(np.isnan(ours[key])) and all(np.isnan(cli[key]))
         else:
             assert ours[key] == cli[key], key
     assert ours["structure"] == cli["structure"]
     assert_same_cells(ours, cli)
+    # the build's vertices name their input: both write its contributor band and table
+    assert ours["names"][3] == "contributor" and ours["tables"][3], ours["tables"]
+    contributors = json.loads(ours["metadata"]["CONTRIBUTORS"])
+    assert [row[1] for row in ours["tables"][3]] == contributors
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
 
 @needs_qgis

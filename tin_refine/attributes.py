@@ -92,3 +92,13 @@ def names_of(codes: Any, names: tuple[str, ...], what: str) -> np.ndarray:
         bad = int(np.flatnonzero((codes < 0) | (codes >= len(names)))[0])
         raise ValueError(f"{what} {bad}: code {codes[bad]} is not one of {names}")
     return np.array(names, dtype=object)[codes]
+
+
+def codes_of(names: Any) -> tuple[np.ndarray, tuple[str, ...]]:
+    """The inverse of :func:`names_of` for a layer read back: int32 codes into the distinct
+    names, numbered in order of first appearance (both TIN readers' rule for a vertices
+    layer's ``contributor``, so the CLI and QGIS number the contributors alike)."""
+    text = [str(n) for n in names]
+    distinct = tuple(dict.fromkeys(text))
+    lookup = {name: k for k, name in enumerate(distinct)}
+    return np.array([lookup[n] for n in text], dtype=np.int32), distinct

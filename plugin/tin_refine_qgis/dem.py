@@ -4,13 +4,17 @@ Gridding is the core's ``tin_refine.products.grid.grid_surface`` (numpy and the 
 ``grid_tin``; its only rasterio use, reading a template, is not called here: a template's
 geometry is read with QGIS's GDAL instead). The file is what the command line's
 ``tin-refine grid`` writes for ``.tif`` (``tin_refine/products/rasters.py``, there with
-rasterio): three float32 bands ``elevation`` (metres, positive up), ``uncertainty``
-(metres, 95 %) and ``flag`` (1 measured-adjacent, 2 interpolated), NaN nodata in every
-band, tiled 256 x 256, DEFLATE with the floating-point predictor, ``AREA_OR_POINT=Area``
-and the same dataset tags (``Z_POSITIVE``, ``VERTICAL_DATUM``, ``VERTICAL_UNITS``, the
-uncertainty model, the flag values; ``rasters.sign_tags``, imported: that module pulls in
-rasterio, h5py and pyproj only inside its writers). Written to a temporary file beside the
-target and renamed into place, so a failure leaves nothing behind.
+rasterio): float32 bands ``elevation`` (metres, positive up), ``uncertainty`` (metres,
+95 %), ``flag`` (1 measured-adjacent, 2 interpolated) and, for a TIN whose vertices layer
+names their inputs, ``contributor`` (the input each cell leans on, numbered as in the
+``CONTRIBUTORS`` tag, its names in a GDAL raster attribute table in ``.tif.aux.xml``),
+NaN nodata in every band, tiled 256 x 256, DEFLATE with the floating-point predictor,
+``AREA_OR_POINT=Area`` and the same dataset tags (``Z_POSITIVE``, ``VERTICAL_DATUM``,
+``VERTICAL_UNITS``, the uncertainty model, the flag values). Bands, tags and table are the
+command line's own functions (``rasters.band_arrays``, ``contributor_tags``,
+``contributor_table_xml``; that module pulls in rasterio, h5py and pyproj only inside its
+writers). Written to temporary files beside the target and renamed into place, so a
+failure leaves nothing behind.
 """
 
 from __future__ import annotations
@@ -26,7 +30,6 @@ import numpy as np
 
 from tin_refine.errors import InputError, OutputError
 from tin_refine.products.grid import (
-    FLAG_NODATA,
     Grid,
     UncertaintyModel,
     check_cell_size,
@@ -42,8 +45,8 @@ GTIFF_OPTIONS = (
     "PREDICTOR=3",
     "BIGTIFF=IF_SAFER",
 )
-BAND_NAMES = ("elevation", "uncertainty", "flag")
-BAND_UNITS = ("metre", "metre", "")
+BAND_NAMES = ("elevation", "uncertainty", "flag", "contributor")
+BAND_UNITS = ("metre", "metre", "", "")
 EXTENSIONS = (".tif", ".tiff")
 
 
@@ -120,6 +123,9 @@ def grid(
         elevation=np.ascontiguousarray(out.elevation[:ny, :nx]),
         uncertainty=np.ascontiguousarray(out.uncertainty[:ny, :nx]),
         flag=np.ascontiguousarray(out.flag[:ny, :nx]),
+        contributor=None
+        if out.contributor is None
+        else np.ascontiguousarray(out.contributor[:ny, :nx]),
     )
 
 
@@ -131,7 +137,7 @@ def summary(g: Grid) -> dict:
 def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
     """The GeoTIFF of ``g`` at ``path`` (replaced if it exists), atomically. ``crs_wkt``:
     the CRS as WKT (default: ``g.crs`` as GDAL reads it)."""
-    from tin_refine.products.rasters import sign_tags
+    from tin_refine.products.rasters import contributor_table_xml, contributor_tags, rat_path
 
     target = Path(path)
     check_destination(str(target))
@@ -141,11 +147,21 @@ def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
     os.close(fd)
     tmp = Path(name)
     tmp.unlink()  # GDAL creates the file itself
+    table, old_table = rat_path(tmp), rat_path(target)
     try:
-        _write(g, tmp, {"AREA_OR_POINT": "Area", **sign_tags(g)}, crs_wkt)
+        _write(g, tmp, {"AREA_OR_POINT": "Area", **contributor_tags(g)}, crs_wkt)
+        with contextlib.suppress(OSError):
+            table.unlink()  # GDAL's own side file, if it wrote one: ours replaces it
+        if g.contributor is not None:
+            table.write_text(contributor_table_xml(g), encoding="utf-8")
+            os.replace(table, old_table)
+        else:
+            # a table left by an earlier DEM would be read as this one's
+            with contextlib.suppress(FileNotFoundError):
+                old_table.unlink()
         os.replace(tmp, target)
     finally:
-        for leftover in (tmp, tmp.with_name(tmp.name + ".aux.xml")):
+        for leftover in (tmp, table):
             with contextlib.suppress(OSError):
                 leftover.unlink()
 
@@ -153,14 +169,17 @@ def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
 def _write(g: Grid, path: Path, tags: dict[str, str], crs_wkt: str | None) -> None:
     from osgeo import gdal, osr
 
-    flag = g.flag.astype(np.float32)
-    flag[g.flag == FLAG_NODATA] = np.nan
+    from tin_refine.products.rasters import band_arrays
+
+    arrays = band_arrays(g)
     ds = None
     gdal.PushErrorHandler("CPLQuietErrorHandler")
     gdal.ErrorReset()
     try:
         driver = gdal.GetDriverByName("GTiff")
-        ds = driver.Create(str(path), g.nx, g.ny, 3, gdal.GDT_Float32, list(GTIFF_OPTIONS))
+        ds = driver.Create(
+            str(path), g.nx, g.ny, len(arrays), gdal.GDT_Float32, list(GTIFF_OPTIONS)
+        )
         if ds is None:
             raise OutputError(f"{path}: GDAL cannot create it: {gdal.GetLastErrorMsg()}")
         ds.SetGeoTransform(g.geotransform)
@@ -174,9 +193,7 @@ def _write(g: Grid, path: Path, tags: dict[str, str], crs_wkt: str | None) -> No
             ds.SetProjection(wkt)
         for key, value in tags.items():
             ds.SetMetadataItem(key, value)
-        for k, (data, name, unit) in enumerate(
-            zip((g.elevation, g.uncertainty, flag), BAND_NAMES, BAND_UNITS), start=1
-        ):
+        for k, (data, name, unit) in enumerate(zip(arrays, BAND_NAMES, BAND_UNITS), start=1):
             band = ds.GetRasterBand(k)
             band.SetNoDataValue(float("nan"))
             band.SetDescription(name)

@@ -14,9 +14,10 @@ The QGIS twin of the command line's TIN readers (``tin_refine/io/read_tin.py``,
   from another tool) is turned round, as the command line's contour reader does.
 - With a vertices layer (same CRS), each corner must be one of its points; the vertices
   take that layer's feature order and its ``source`` (``sounding``, ``breakline``, ...),
-  so the TIN is the command line's vertex for vertex. **Without it no vertex counts as a
-  sounding**: they are stored as ``steiner`` (an added, unmeasured point), so a DEM's
-  flag band is 2 (interpolated) wherever it has data and its uncertainty takes the
+  so the TIN is the command line's vertex for vertex; its ``contributor`` field, where it
+  has one, names each vertex's input (the DEM's contributor band). **Without it no vertex
+  counts as a sounding**: they are stored as ``steiner`` (an added, unmeasured point), so
+  a DEM's flag band is 2 (interpolated) wherever it has data and its uncertainty takes the
   "no sounding near" term (``r = L``).
 - A layer that states its heights as GDAL layer metadata (``z_positive``, as the command
   line's GeoPackage does) must say ``up``; its ``vertical_datum`` is carried along.
@@ -37,6 +38,7 @@ from qgis.core import (
     QgsWkbTypes,
 )
 
+from tin_refine.attributes import codes_of
 from tin_refine.errors import SurveyError
 from tin_refine.survey import VERTEX_SOURCES, SurfaceTin
 
@@ -98,12 +100,13 @@ def read_tin(
     stated = dict(inp.stated)
     if vertices_source is not None:
         # vertex order: the vertices layer's feature order (the command line's numbering)
-        sort_key, source_codes, vstated = _vertex_table(
+        sort_key, source_codes, contributor, vstated = _vertex_table(
             vertices_layer, vertices_source, inp.crs, unique, xy[first], where
         )
         stated = {**vstated, **stated}
     else:
         sort_key, source_codes = first, None  # vertex order: first appearance in the rings
+        contributor = None
         if sources_wanted:
             notes.append(
                 "no vertices layer: no vertex counts as a sounding (DEM flag 2 wherever "
@@ -136,6 +139,8 @@ def read_tin(
         constraint_kind=np.empty(0, dtype=np.uint8),
         crs=reader.crs_label(inp.crs),
         vertical_datum=None if datum in (None, "", "unknown") else datum,
+        contributor=None if contributor is None else np.ascontiguousarray(contributor[0][order]),
+        contributors=() if contributor is None else contributor[1],
     )
     return TinLayer(tin, inp.crs, where, source_codes is not None, notes)
 
@@ -238,8 +243,10 @@ def _vertex_table(layer, source, crs, unique_keys, unique_xy, where):
             "the vertices layer needs points"
         )
     name = reader.find_field(vinp.fields, "source", vwhere)
-    fids, xs, ys, names = [], [], [], []
-    for feature in vinp.features(name):
+    # a build's vertices layer names each vertex's input; read_tin.py's rule, exact name
+    by = "contributor" if "contributor" in vinp.fields else None
+    fids, xs, ys, names, contributor_names = [], [], [], [], []
+    for feature in vinp.features(name, by):
         points = reader._point_parts(feature.geometry())
         if not points or len(points) != 1:
             raise SurveyError(f"{vwhere}: feature {feature.id()}: not one point")
@@ -248,6 +255,8 @@ def _vertex_table(layer, source, crs, unique_keys, unique_xy, where):
         xs.append(p.x())
         ys.append(p.y())
         names.append(feature.attribute(name))
+        if by is not None:
+            contributor_names.append(reader._plain(feature.attribute(by)))
     if not fids:
         raise SurveyError(f"{vwhere}: layer is empty")
     lookup = {s: k for k, s in enumerate(VERTEX_SOURCES)}
@@ -260,6 +269,10 @@ def _vertex_table(layer, source, crs, unique_keys, unique_xy, where):
     by_fid = np.argsort(np.asarray(fids, dtype=np.int64), kind="stable")
     vxy = np.ascontiguousarray(np.column_stack([xs, ys])[by_fid], dtype=np.float64) + 0.0
     codes = codes[by_fid]
+    contributor = None
+    if by is not None:
+        # numbered in file (fid) order, as the command line's reader numbers them
+        contributor = codes_of(np.array(contributor_names, dtype=object)[by_fid])
     vkeys = vxy.view("V16").ravel()
     order = np.argsort(vkeys, kind="stable")
     at = np.searchsorted(vkeys[order], unique_keys).clip(0, len(vkeys) - 1)
@@ -271,7 +284,9 @@ def _vertex_table(layer, source, crs, unique_keys, unique_xy, where):
             f"({len(missing)} corners missing)"
         )
     position = order[at]  # row of each distinct corner in the vertices layer (fid order)
-    return position, codes[position], vinp.stated
+    if contributor is not None:
+        contributor = (contributor[0][position], contributor[1])
+    return position, codes[position], contributor, vinp.stated
 
 
 def _cancelled(stage: str) -> Exception:

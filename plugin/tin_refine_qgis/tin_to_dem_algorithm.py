@@ -53,9 +53,11 @@ class TinToDemAlgorithm(common.TinInputAlgorithm):
         "<b>Cell size</b> (CRS units), with an optional <b>extent</b> (default: the TIN's, "
         "snapped outward to multiples of the cell), or a <b>template raster</b> whose "
         "origin, cell size and shape are taken.<br><br>"
-        "Output: three float32 bands, 1 elevation (metres, positive up), 2 uncertainty "
+        "Output: float32 bands, 1 elevation (metres, positive up), 2 uncertainty "
         "(metres, 95 %: IHO S-44 TVU of the chosen order and an interpolation term), "
-        "3 flag (1 measured-adjacent, 2 interpolated); nodata NaN; tags Z_POSITIVE, "
+        "3 flag (1 measured-adjacent, 2 interpolated) and, when the vertices layer has a "
+        "<i>contributor</i> field, 4 contributor (the input each cell leans on; names in "
+        "the CONTRIBUTORS tag and the band's attribute table); nodata NaN; tags Z_POSITIVE, "
         "VERTICAL_DATUM, VERTICAL_UNITS."
     )
 

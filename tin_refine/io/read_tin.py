@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..attributes import codes_of
 from ..errors import SurveyError
 from ..survey import LINE_KINDS, VERTEX_SOURCES, SurfaceTin
 
@@ -89,10 +90,7 @@ def read_tin(path: str | os.PathLike[str]) -> SurfaceTin:
     datum = layer_meta.get("vertical_datum")
     contributor, contributors = None, ()
     if vfields.get("contributor") is not None:
-        names = [str(x) for x in vfields["contributor"]]
-        contributors = tuple(dict.fromkeys(names))
-        lookup = {name: k for k, name in enumerate(contributors)}
-        contributor = np.array([lookup[n] for n in names], dtype=np.int32)
+        contributor, contributors = codes_of(vfields["contributor"])
     return SurfaceTin(
         vertices=np.ascontiguousarray(xyz[:, :2]),
         z=np.ascontiguousarray(xyz[:, 2]),

@@ -186,17 +186,35 @@ def _write_tiff(grid: Grid, path: Path, driver: str, options: dict[str, str]) ->
         **options,
     }
     with rasterio.open(path, "w", **profile) as dst:
-        dst.write(grid.elevation, 1)
-        dst.write(grid.uncertainty, 2)
-        dst.write(_flag_as_float(grid), 3)
-        tags = sign_tags(grid)
-        if grid.contributor is not None:
-            dst.write(_contributor_as_float(grid), 4)
-            tags["CONTRIBUTORS"] = json.dumps(list(grid.contributors))
-        dst.update_tags(AREA_OR_POINT="Area", **tags)
+        for band, data in enumerate(band_arrays(grid), start=1):
+            dst.write(data, band)
+        dst.update_tags(AREA_OR_POINT="Area", **contributor_tags(grid))
         for band, name in enumerate(names, start=1):
             dst.set_band_description(band, name)
         dst.units = ("metre", "metre", "", "")[: len(names)]
+
+
+def band_arrays(grid: Grid) -> list[np.ndarray]:
+    """The float32 bands of a GeoTIFF/COG DEM in order (elevation, uncertainty, flag and,
+    when the grid knows its contributors, contributor), NaN nodata: the command line's
+    writer and the QGIS plugin's (``plugin/tin_refine_qgis/dem.py``) both write these."""
+    bands = [
+        np.asarray(grid.elevation, dtype=np.float32),
+        np.asarray(grid.uncertainty, dtype=np.float32),
+        _flag_as_float(grid),
+    ]
+    if grid.contributor is not None:
+        bands.append(_contributor_as_float(grid))
+    return bands
+
+
+def contributor_tags(grid: Grid) -> dict[str, str]:
+    """A GeoTIFF DEM's dataset tags: :func:`sign_tags` and, with a contributor band, the
+    contributors' names in band-value order (``CONTRIBUTORS``, a JSON list)."""
+    tags = sign_tags(grid)
+    if grid.contributor is not None:
+        tags["CONTRIBUTORS"] = json.dumps(list(grid.contributors))
+    return tags
 
 
 def _band_names(grid: Grid) -> tuple[str, ...]:
