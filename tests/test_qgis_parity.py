@@ -1,9 +1,9 @@
 """One survey, three front ends, one TIN: the CLI (``tin-refine build``), the plugin in
 process (``processing.run`` in QGIS started offscreen) and the plugin out of process
 (``qgis_process.bin run``) give the same vertex coordinates, Z, sources, contributors,
-triangles and report keys (timings aside), on the bundled harbour sample and on a real
-S-57 chart cell (NOAA US4MD81M from ``../shared``: SOUNDG soundings, M_COVR coverage as the
-boundary, UWTROC/WRECKS/OBSTRN hazards).
+triangles and report keys (timings aside), on the bundled samples (the synthetic harbour,
+NOAA's Cove Point cut) and on a real S-57 chart cell (NOAA US4MD81M from ``../shared``:
+SOUNDG soundings, M_COVR coverage as the boundary, UWTROC/WRECKS/OBSTRN hazards).
 
 In QGIS a chart cell's SOUNDG builds with no sign parameter and reports the cell's
 vertical datum (its sounding datum MLLW), as the CLI does: the rules are one module
@@ -34,6 +34,7 @@ from test_qgis_plugin import (  # noqa: F401 - qgis_app is a fixture
 )
 
 ROOT = Path(__file__).resolve().parents[1]
+COVE = ROOT / "sample_surveys" / "noaa_us4md81m" / "cove_point.gpkg"
 CELL = ROOT.parent / "shared" / "data" / "real" / "noaa-enc-us4md81m" / "US4MD81M.000"
 # The session's QGIS (test_qgis_plugin's fixture, imported above) for every test here.
 pytestmark = pytest.mark.usefixtures("qgis_app")
@@ -145,6 +146,33 @@ def test_harbour_sample_same_tin_in_cli_plugin_and_qgis_process(tmp_path):
     built = three_ways(cli_args, harbour_parameters(), tmp_path)
     (cli, cli_report), *others = built
     assert cli_report["triangles"] > 10_000 and cli["vertices"]
+    for tin, report in others:
+        assert_same(cli, tin, cli_report, report)
+    assert len(built) == 3 or QGIS_PROCESS is None
+
+
+@needs_qgis
+@needs_cli
+def test_cove_point_sample_same_tin_in_cli_plugin_and_qgis_process(tmp_path):
+    """The bundled NOAA sample: lon/lat layers (both front ends pick UTM 18N), contours
+    whose Z is their VALDCO depth, coastline lines and land polygons, the datum and the
+    sign from the layers' GeoPackage metadata."""
+    cove = str(COVE)
+    cli_args = [
+        "build", f"{cove}:soundings", "--breaklines", f"{cove}:contours",
+        "--coastline", f"{cove}:coastline", "--coastline", f"{cove}:land", "-q",
+    ]  # fmt: skip
+    parameters = {
+        "SOUNDINGS": f"{cove}|layername=soundings",
+        "BREAKLINES": [f"{cove}|layername=contours"],
+        "COASTLINE": [f"{cove}|layername=coastline", f"{cove}|layername=land"],
+    }
+    built = three_ways(cli_args, parameters, tmp_path)
+    (cli, cli_report), *others = built
+    assert cli_report["crs"] == "EPSG:32618" and cli_report["vertical_datum"] == "MLLW"
+    assert cli_report["soundings_read"] == 610
+    sources = {source for _, source, _ in cli["vertices"].values()}
+    assert {"sounding", "breakline", "coastline"} <= sources
     for tin, report in others:
         assert_same(cli, tin, cli_report, report)
     assert len(built) == 3 or QGIS_PROCESS is None
