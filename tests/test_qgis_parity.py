@@ -178,6 +178,95 @@ def test_cove_point_sample_same_tin_in_cli_plugin_and_qgis_process(tmp_path):
     assert len(built) == 3 or QGIS_PROCESS is None
 
 
+def write_surveys(path: Path) -> dict:
+    """Two overlapping surveys in one GeoPackage, written with QGIS's GDAL (no pyogrio in
+    Debian's python): ``old`` (10 m deep, 20 m spacing) over the whole square, ``new``
+    (6 m, 10 m spacing) over its east half with its coverage polygon ``new_coverage``."""
+    from osgeo import ogr, osr
+
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(32618)
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(str(path))
+    counts = {}
+    for name, x0, step, depth, offset in (("old", 370000, 20, 10.0, 0.0),
+                                           ("new", 370200, 10, 6.0, 1.0)):  # fmt: skip
+        layer = ds.CreateLayer(name, srs, ogr.wkbPoint)
+        layer.CreateField(ogr.FieldDefn("depth", ogr.OFTReal))
+        n = 0
+        for x in range(x0, 370401, step):
+            for y in range(4250000, 4250401, step):
+                feature = ogr.Feature(layer.GetLayerDefn())
+                feature.SetField("depth", depth + 0.001 * ((x * 7 + y * 3) % 11))
+                feature.SetGeometry(ogr.CreateGeometryFromWkt(f"POINT ({x + offset} {y + offset})"))
+                layer.CreateFeature(feature)
+                n += 1
+        counts[name] = n
+    layer = ds.CreateLayer("new_coverage", srs, ogr.wkbPolygon)
+    feature = ogr.Feature(layer.GetLayerDefn())
+    feature.SetGeometry(ogr.CreateGeometryFromWkt(
+        "POLYGON ((370195 4249995, 370405 4249995, 370405 4250405, 370195 4250405, "
+        "370195 4249995))"
+    ))  # fmt: skip
+    layer.CreateFeature(feature)
+    ds = None
+    return counts
+
+
+@needs_qgis
+@needs_cli
+def test_two_surveys_by_priority_alike_everywhere(tmp_path):
+    """A compilation: within the higher-priority survey's coverage the older soundings are
+    dropped and counted, each vertex names its survey, in the CLI (SOUNDINGS@PRIORITY,
+    --coverage FILE@PRIORITY) and in QGIS (SOUNDINGS_PRIORITY, SURVEYS with
+    SURVEY_PRIORITIES, COVERAGE with COVERAGE_PRIORITIES)."""
+    surveys = tmp_path / "surveys.gpkg"
+    counts = write_surveys(surveys)
+    s = str(surveys)
+    cli_args = ["build", f"{s}:old@1", f"{s}:new@2", "--coverage", f"{s}:new_coverage@2", "-q"]
+    parameters = {
+        "SOUNDINGS": f"{s}|layername=old",
+        "SOUNDINGS_PRIORITY": 1,
+        "SURVEYS": [f"{s}|layername=new"],
+        "SURVEY_PRIORITIES": "2",
+        "COVERAGE": [f"{s}|layername=new_coverage"],
+        "COVERAGE_PRIORITIES": "2",
+    }
+    built = three_ways(cli_args, parameters, tmp_path)
+    (cli, cli_report), *others = built
+    # old points with 370195 < x < 370405: columns 370200 ... 370400 of the 20 m grid
+    assert cli_report["soundings_superseded"] == 11 * 21 > 0
+    assert cli_report["soundings_read"] == counts["old"] + counts["new"]
+    assert cli_report["contributors"] == [f"{s}:old", f"{s}:new"]
+    by_contributor = {}
+    for (x, _), (_, _, contributor) in cli["vertices"].items():
+        by_contributor.setdefault(contributor, []).append(x)
+    assert min(by_contributor[f"{s}:new"]) > 370195 and max(by_contributor[f"{s}:old"]) < 370195
+    for tin, report in others:
+        assert_same(cli, tin, cli_report, report)
+        assert report["soundings_superseded"] == cli_report["soundings_superseded"]
+        assert report["superseded_by_input"] == cli_report["superseded_by_input"]
+    assert len(built) == 3 or QGIS_PROCESS is None
+
+
+@needs_qgis
+def test_priority_lists_must_match_their_layers(tmp_path):
+    import processing
+    from qgis.core import QgsProcessingException
+
+    surveys = tmp_path / "surveys.gpkg"
+    write_surveys(surveys)
+    s = str(surveys)
+    base = {"SOUNDINGS": f"{s}|layername=old", "OUTPUT_TRIANGLES": str(tmp_path / "t.gpkg")}
+    for extra, message in (
+        ({"SURVEYS": [f"{s}|layername=new"], "SURVEY_PRIORITIES": "2,1"}, "2 priorities for 1"),
+        ({"SURVEYS": [f"{s}|layername=new"], "SURVEY_PRIORITIES": "high"}, "whole numbers"),
+        ({"COVERAGE": [f"{s}|layername=new_coverage"]}, "COVERAGE_PRIORITIES: give the"),
+    ):
+        with pytest.raises(QgsProcessingException, match=message):
+            processing.run("tin_refine:buildtin", {**base, **extra})
+    assert not (tmp_path / "t.gpkg").exists()
+
+
 @needs_qgis
 @needs_cli
 @needs_cell

@@ -11,6 +11,7 @@ any sink exists, so no half-written layer or file is left behind.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 import time
@@ -71,6 +72,11 @@ class BuildTinAlgorithm(CoreAlgorithm):
     COASTLINE = "COASTLINE"
     BOUNDARY = "BOUNDARY"
     HAZARDS = "HAZARDS"
+    SOUNDINGS_PRIORITY = "SOUNDINGS_PRIORITY"
+    SURVEYS = "SURVEYS"
+    SURVEY_PRIORITIES = "SURVEY_PRIORITIES"
+    COVERAGE = "COVERAGE"
+    COVERAGE_PRIORITIES = "COVERAGE_PRIORITIES"
     MERGE_TOLERANCE = "MERGE_TOLERANCE"
     MERGE_RULE = "MERGE_RULE"
     COAST_Z = "COAST_Z"
@@ -96,6 +102,12 @@ class BuildTinAlgorithm(CoreAlgorithm):
         "<b>Hazards</b>: charted rocks, wrecks and obstructions (S-57 UWTROC, WRECKS, "
         "OBSTRN) added as soundings at their least depth (VALSOU); no merge makes them "
         "deeper.<br>"
+        "<b>Several surveys</b>: further sounding layers, each with a priority (the "
+        "command line's <code>SOUNDINGS@PRIORITY</code>; higher wins, default 0): within "
+        "the coverage of a higher priority (its <i>coverage</i> polygons, e.g. a cell's "
+        "M_COVR, each layer given the priority it covers; else the convex hull of its "
+        "soundings) lower-priority soundings are dropped and counted. Every vertex names "
+        "its <i>contributor</i>, the DEM gets a contributor band.<br>"
         "A layer of an S-57 chart cell means what its object class means: SOUNDG's Z is "
         "a depth, DEPCNT's is VALDCO, M_COVR is the coverage, and the vertical datum is the "
         "cell's (its sounding datum).<br>"
@@ -172,6 +184,44 @@ class BuildTinAlgorithm(CoreAlgorithm):
                 self.HAZARDS,
                 tr("Hazards (rocks, wrecks, obstructions with VALSOU)"),
                 QgsProcessing.TypeVectorAnyGeometry,
+                optional=True,
+            )
+        )
+        self.addParameter(
+            QgsProcessingParameterNumber(
+                self.SOUNDINGS_PRIORITY,
+                tr("Soundings' priority (in a compilation of several surveys; higher wins)"),
+                QgsProcessingParameterNumber.Integer,
+                defaultValue=0,
+            )
+        )
+        self.addParameter(
+            QgsProcessingParameterMultipleLayers(
+                self.SURVEYS,
+                tr("Further surveys (sounding layers; Z field and sign as the soundings')"),
+                QgsProcessing.TypeVectorPoint,
+                optional=True,
+            )
+        )
+        self.addParameter(
+            QgsProcessingParameterString(
+                self.SURVEY_PRIORITIES,
+                tr("Their priorities, one per layer in order (e.g. 2,1; default 0)"),
+                optional=True,
+            )
+        )
+        self.addParameter(
+            QgsProcessingParameterMultipleLayers(
+                self.COVERAGE,
+                tr("Survey coverage polygons (e.g. M_COVR; default: each survey's hull)"),
+                QgsProcessing.TypeVectorPolygon,
+                optional=True,
+            )
+        )
+        self.addParameter(
+            QgsProcessingParameterString(
+                self.COVERAGE_PRIORITIES,
+                tr("The priority each coverage layer is the coverage of, one per layer"),
                 optional=True,
             )
         )
@@ -378,18 +428,20 @@ class BuildTinAlgorithm(CoreAlgorithm):
         if source is None:
             raise QgsProcessingException(self.invalidSourceError(parameters, self.SOUNDINGS))
         layer = self.parameterAsVectorLayer(parameters, self.SOUNDINGS, context)
-        inp = reader.layer_input(layer, source)
-        soundings = [
-            (
-                reader.read_points(
-                    inp,
-                    z_field=z_field,
-                    z_positive=self._sign(parameters, self.Z_POSITIVE, context),
-                    vertical_datum=vertical_datum,
-                ),
-                inp.crs,
-            )
+        z_positive = self._sign(parameters, self.Z_POSITIVE, context)
+        surveys = self._vector_layers(parameters, self.SURVEYS, context)
+        priorities = [
+            self.parameterAsInt(parameters, self.SOUNDINGS_PRIORITY, context),
+            *self._priorities(parameters, self.SURVEY_PRIORITIES, context, len(surveys), 0),
         ]
+        inputs = [(layer, source), *((survey, survey) for survey in surveys)]
+        soundings = []
+        for (one_layer, one_source), priority in zip(inputs, priorities):
+            inp = reader.layer_input(one_layer, one_source)
+            points = reader.read_points(
+                inp, z_field=z_field, z_positive=z_positive, vertical_datum=vertical_datum
+            )
+            soundings.append((dataclasses.replace(points, priority=priority), inp.crs))
         notes = []
         for layer in self._vector_layers(parameters, self.HAZARDS, context):
             inp = reader.layer_input(layer, layer)
@@ -400,6 +452,14 @@ class BuildTinAlgorithm(CoreAlgorithm):
                     f"{hazards.source}: {without_depth} hazards without a depth (VALSOU) left out"
                 )
         lines = []
+        coverages = self._vector_layers(parameters, self.COVERAGE, context)
+        levels = self._priorities(
+            parameters, self.COVERAGE_PRIORITIES, context, len(coverages), None
+        )
+        for layer, level in zip(coverages, levels):
+            inp = reader.layer_input(layer, layer)
+            ring = reader.read_lines(inp, "coverage", vertical_datum=vertical_datum)
+            lines.append((dataclasses.replace(ring, priority=level), inp.crs))
         breakline_sign = self._sign(parameters, self.BREAKLINES_Z_POSITIVE, context)
         for layer in self._vector_layers(parameters, self.BREAKLINES, context):
             inp = reader.layer_input(layer, layer)
@@ -436,6 +496,25 @@ class BuildTinAlgorithm(CoreAlgorithm):
         if survey.n_soundings == 0:
             raise SurveyError("no soundings: the survey needs at least three soundings")
         return survey, target
+
+    def _priorities(self, parameters, name, context, count, default) -> list[int]:
+        """One integer per layer from a comma list such as ``2,1``; ``default`` for all
+        when the list is empty (None: the list is needed)."""
+        text = (self.parameterAsString(parameters, name, context) or "").strip()
+        if not text:
+            if default is None and count:
+                raise QgsProcessingException(
+                    f"{name}: give the priority each layer is the coverage of (e.g. 2,1)"
+                )
+            return [default] * count
+        items = [item.strip() for item in text.split(",")]
+        if not all(item.lstrip("-").isdigit() for item in items):
+            raise QgsProcessingException(f"{name}: whole numbers separated by commas, not {text!r}")
+        if len(items) != count:
+            raise QgsProcessingException(
+                f"{name}: {len(items)} priorities for {count} layers ({text!r})"
+            )
+        return [int(item) for item in items]
 
     def _dem_request(self, parameters, context) -> tuple[str | None, float | None]:
         """The DEM's file and cell size, checked before the build (the CLI's rules for
@@ -485,7 +564,7 @@ class BuildTinAlgorithm(CoreAlgorithm):
             path = reader.file_path(self.parameterAsVectorLayer(parameters, name, context))
             if path:
                 inputs.add(os.path.realpath(path))
-        for name in (self.BREAKLINES, self.COASTLINE, self.HAZARDS):
+        for name in (self.BREAKLINES, self.COASTLINE, self.HAZARDS, self.SURVEYS, self.COVERAGE):
             for layer in self.parameterAsLayerList(parameters, name, context) or []:
                 path = reader.file_path(layer) if isinstance(layer, QgsVectorLayer) else None
                 if path:
