@@ -3,7 +3,9 @@ process (``processing.run`` in QGIS started offscreen) and the plugin out of pro
 (``qgis_process.bin run``) give the same vertex coordinates, Z, sources, contributors,
 triangles and report keys (timings aside), on the bundled samples (the synthetic harbour,
 NOAA's Cove Point cut) and on a real S-57 chart cell (NOAA US4MD81M from ``../shared``:
-SOUNDG soundings, M_COVR coverage as the boundary, UWTROC/WRECKS/OBSTRN hazards).
+SOUNDG soundings, M_COVR coverage as the boundary, UWTROC/WRECKS/OBSTRN hazards), on a
+small S-57 cell the tests write with GDAL's S-57 writer (runs without ``../shared``), and
+on two overlapping surveys compiled by priority.
 
 In QGIS a chart cell's SOUNDG builds with no sign parameter and reports the cell's
 vertical datum (its sounding datum MLLW), as the CLI does: the rules are one module
@@ -265,6 +267,83 @@ def test_priority_lists_must_match_their_layers(tmp_path):
         with pytest.raises(QgsProcessingException, match=message):
             processing.run("tin_refine:buildtin", {**base, **extra})
     assert not (tmp_path / "t.gpkg").exists()
+
+
+def write_s57_cell(path: Path) -> None:
+    """A small S-57 cell written with GDAL's S-57 writer: DSID (sounding datum SDAT 12,
+    MLLW; vertical datum VDAT 16, MHW), one SOUNDG of 100 soundings (geometry Z a depth)
+    on its isolated node (decimetres, SOMF 10, as charts store them), and a rock (UWTROC,
+    VALSOU 1.5 m) on a node of its own."""
+    from osgeo import gdal, ogr
+
+    before = gdal.GetConfigOption("OGR_S57_OPTIONS")
+    # the writer takes features with their primitives and links, as the reader gives them
+    gdal.SetConfigOption("OGR_S57_OPTIONS", "RETURN_PRIMITIVES=ON,RETURN_LINKAGES=ON,LNAM_REFS=ON")
+    try:
+        ds = ogr.GetDriverByName("S57").CreateDataSource(str(path), options=[
+            "S57_EXPP=1", "S57_INTU=5", "S57_EDTN=1", "S57_UPDN=0", "S57_UADT=20250101",
+            "S57_ISDT=20250101", "S57_STED=03.1", "S57_AGEN=550", "S57_COMT=tin-refine test",
+            "S57_NOMR=0", "S57_NOGR=0", "S57_NOLR=0", "S57_NOIN=2", "S57_NOCN=0",
+            "S57_NOED=0", "S57_HDAT=2", "S57_VDAT=16", "S57_SDAT=12", "S57_CSCL=20000",
+            "S57_COMF=10000000", "S57_SOMF=10",
+        ])  # fmt: skip
+        soundings = ogr.Geometry(ogr.wkbMultiPoint25D)
+        for k in range(100):
+            point = ogr.Geometry(ogr.wkbPoint25D)
+            point.AddPoint(-76.40 + 0.0011 * (k % 10), 38.40 + 0.0009 * (k // 10),
+                           2.0 + 0.3 * (k % 10) + 0.2 * (k // 10))  # fmt: skip
+            soundings.AddGeometry(point)
+        rock = ogr.CreateGeometryFromWkt("POINT (-76.39505 38.40405)")
+        assert ds is not None, gdal.GetLastErrorMsg()
+        nodes = ds.GetLayerByName("IsolatedNode")
+        for rcid, geometry in ((1, soundings), (2, rock)):
+            node = ogr.Feature(nodes.GetLayerDefn())
+            node.SetField("RCNM", 110)
+            node.SetField("RCID", rcid)
+            node.SetGeometry(geometry)
+            assert nodes.CreateFeature(node) == 0, gdal.GetLastErrorMsg()
+        for rcid, (name, objl, node_id, geometry, fields) in enumerate(
+            (("SOUNDG", 129, 1, soundings, {}), ("UWTROC", 153, 2, rock, {"VALSOU": 1.5})),
+            start=1,
+        ):
+            layer = ds.GetLayerByName(name)
+            feature = ogr.Feature(layer.GetLayerDefn())
+            for key, value in dict(RCID=rcid, PRIM=1, GRUP=2, OBJL=objl, RVER=1, AGEN=550,
+                                   FIDN=rcid, FIDS=1, **fields).items():  # fmt: skip
+                feature.SetField(key, value)
+            for key, value in (("NAME_RCNM", 110), ("NAME_RCID", node_id), ("ORNT", 255),
+                               ("USAG", 255), ("MASK", 255)):  # fmt: skip
+                feature.SetFieldIntegerList(feature.GetFieldIndex(key), [value])
+            feature.SetGeometry(geometry)
+            assert layer.CreateFeature(feature) == 0, gdal.GetLastErrorMsg()
+        ds = None
+    finally:
+        gdal.SetConfigOption("OGR_S57_OPTIONS", before)
+
+
+@needs_qgis
+@needs_cli
+def test_s57_cell_written_by_the_test_alike_everywhere(tmp_path):
+    """A cell this test writes (no ../shared needed): SOUNDG with no sign given builds
+    with depths positive down and the cell's sounding datum, its rock is a hazard, in the
+    CLI, the plugin and qgis_process alike."""
+    cell = tmp_path / "TEST0001.000"
+    write_s57_cell(cell)
+    c = str(cell)
+    cli_args = ["build", f"{c}:SOUNDG", "--hazards", c, "-q"]
+    parameters = {"SOUNDINGS": f"{c}|layername=SOUNDG", "HAZARDS": [f"{c}|layername=UWTROC"]}
+    built = three_ways(cli_args, parameters, tmp_path)
+    (cli, cli_report), *others = built
+    assert cli_report["vertical_datum"] == "MLLW" and cli_report["crs"] == "EPSG:32618"
+    assert cli_report["soundings_read"] == 101 and cli_report["hazards"] == 1
+    z_of = {source: z for z, source, _ in cli["vertices"].values() if source == "hazard"}
+    assert z_of == {"hazard": -1.5}  # a depth of 1.5 m, elevation positive up
+    depths = [-z for z, source, _ in cli["vertices"].values() if source == "sounding"]
+    assert min(depths) == pytest.approx(2.0) and max(depths) == pytest.approx(6.5)
+    for tin, report in others:
+        assert report["vertical_datum"] == "MLLW"
+        assert_same(cli, tin, cli_report, report)
+    assert len(built) == 3 or QGIS_PROCESS is None
 
 
 @needs_qgis
