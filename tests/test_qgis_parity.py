@@ -251,6 +251,53 @@ def test_two_surveys_by_priority_alike_everywhere(tmp_path):
 
 
 @needs_qgis
+@needs_cli
+def test_build_dem_of_a_compilation_alike_in_cli_and_plugin(tmp_path):
+    """``--dem`` / OUTPUT_DEM of two surveys by priority: the same bands (with the
+    contributor band), tags, attribute table and cells, and the same ``dem`` entry."""
+    import processing
+    from test_qgis_plugin import assert_same_cells, read_dem
+
+    surveys = tmp_path / "surveys.gpkg"
+    write_surveys(surveys)
+    s = str(surveys)
+    cli_dem, plugin_dem = tmp_path / "cli.tif", tmp_path / "plugin.tif"
+    cli_report = cli_build(
+        ["build", f"{s}:old@1", f"{s}:new@2", "--coverage", f"{s}:new_coverage@2", "-q",
+         "-o", str(tmp_path / "cli.gpkg"), "--dem", str(cli_dem), "--cell", "10"],
+        tmp_path / "cli.gpkg",
+    )  # fmt: skip
+    results = processing.run(
+        "tin_refine:buildtin",
+        {
+            "SOUNDINGS": f"{s}|layername=old",
+            "SOUNDINGS_PRIORITY": 1,
+            "SURVEYS": [f"{s}|layername=new"],
+            "SURVEY_PRIORITIES": "2",
+            "COVERAGE": [f"{s}|layername=new_coverage"],
+            "COVERAGE_PRIORITIES": "2",
+            "OUTPUT_TRIANGLES": str(tmp_path / "plugin.gpkg"),
+            "OUTPUT_DEM": str(plugin_dem),
+            "CELL_SIZE": 10,
+        },
+    )
+    plugin_report = json.loads(results["REPORT"])
+    assert set(plugin_report) - _RUN_KEYS == set(cli_report) - _RUN_KEYS
+    ours, theirs = plugin_report["dem"], cli_report["dem"]
+    assert set(ours) == set(theirs)
+    assert {k: v for k, v in ours.items() if k not in ("outputs", "seconds", "write_seconds")} == {
+        k: v for k, v in theirs.items() if k not in ("outputs", "seconds", "write_seconds")
+    }
+    assert ours["outputs"] == [str(plugin_dem), f"{plugin_dem}.aux.xml"]
+    assert theirs["outputs"] == [str(cli_dem), f"{cli_dem}.aux.xml"]
+    a, b = read_dem(plugin_dem), read_dem(cli_dem)
+    for key in ("count", "size", "geotransform", "metadata", "names", "units", "tables"):
+        assert a[key] == b[key], key
+    assert a["count"] == 4 and [row[1] for row in a["tables"][3]] == [f"{s}:old", f"{s}:new"]
+    assert_same_cells(a, b)
+
+
+@needs_qgis
 def test_priority_lists_must_match_their_layers(tmp_path):
     import processing
     from qgis.core import QgsProcessingException

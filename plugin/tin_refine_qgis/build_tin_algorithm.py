@@ -365,14 +365,17 @@ class BuildTinAlgorithm(CoreAlgorithm):
         from . import dem
 
         grid = after = None
+        dem_figures: dict = {}
         if dem_path:
             if feedback.isCanceled():
                 raise QgsProcessingException("cancelled before stage grid")
             _progress(feedback, "grid", 0.0)
+            gridding = time.perf_counter()
             try:
                 grid = dem.grid(surface, cell)
             except (TinRefineError, ValueError, RuntimeError) as exc:
                 raise QgsProcessingException(_one_line(exc)) from None
+            dem_figures["seconds"] = time.perf_counter() - gridding
             _progress(feedback, "grid", 1.0)
         if feedback.isCanceled():  # the last moment before any output exists
             raise QgsProcessingException("cancelled before stage write")
@@ -380,12 +383,15 @@ class BuildTinAlgorithm(CoreAlgorithm):
         if grid is not None:
 
             def after() -> None:
-                dem.write_geotiff(grid, dem_path)
+                writing = time.perf_counter()
+                dem_figures["outputs"] = dem.write_geotiff(grid, dem_path)
+                dem_figures["write_seconds"] = time.perf_counter() - writing
 
         results = self._write(surface, target, parameters, context, feedback, after)
         report = dict(surface.report)
         if grid is not None:
-            report["grid"] = {**dem.summary(grid), "outputs": [dem_path]}
+            # the command line's ``dem`` entry (``cli/grid.grid_and_write``), key for key
+            report["dem"] = {**dem.summary(grid), **dem_figures}
             results[self.OUTPUT_DEM] = dem_path
         report["timings"] = {
             "read": read_seconds,

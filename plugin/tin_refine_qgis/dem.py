@@ -134,9 +134,11 @@ def summary(g: Grid) -> dict:
     return grid_summary(g)
 
 
-def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
-    """The GeoTIFF of ``g`` at ``path`` (replaced if it exists), atomically. ``crs_wkt``:
-    the CRS as WKT (default: ``g.crs`` as GDAL reads it)."""
+def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> list[str]:
+    """The GeoTIFF of ``g`` at ``path`` (replaced if it exists), atomically; the files
+    written (with its ``.aux.xml`` table of contributors when it has a contributor band,
+    as the command line's ``write_grid`` lists them). ``crs_wkt``: the CRS as WKT
+    (default: ``g.crs`` as GDAL reads it)."""
     from tin_refine.products.rasters import contributor_table_xml, contributor_tags, rat_path
 
     target = Path(path)
@@ -164,6 +166,7 @@ def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
         for leftover in (tmp, table):
             with contextlib.suppress(OSError):
                 leftover.unlink()
+    return [str(target)] if g.contributor is None else [str(target), str(old_table)]
 
 
 def _write(g: Grid, path: Path, tags: dict[str, str], crs_wkt: str | None) -> None:

@@ -149,10 +149,10 @@ class TinToDemAlgorithm(common.TinInputAlgorithm):
         common.progress(feedback, _SPANS, "grid", 1.0)
         common.check_cancel(feedback, "write")
         common.progress(feedback, _SPANS, "write", 0.0)
-        dem.write_geotiff(grid, path)
+        written = dem.write_geotiff(grid, path)
         common.progress(feedback, _SPANS, "write", 1.0)
         figures = dem.summary(grid)
-        figures["outputs"] = [path]
+        figures["outputs"] = written
         feedback.pushInfo(
             f"{grid.nx} x {grid.ny} cells of {grid.cell:g} ({figures['valid_cells']} with "
             f"data, {figures['measured_adjacent_cells']} measured-adjacent) -> {path}"
