@@ -1050,6 +1050,25 @@ def test_tin_to_dem_equals_cli_grid(harbour_tin, tmp_path):
 
 
 @needs_qgis
+def test_a_dem_replaced_without_contributors_loses_the_old_table(harbour_tin, tmp_path):
+    """The contributor table is a side file: a DEM written again over one that had it
+    must not keep the old table (GDAL would show it as this DEM's)."""
+    import processing
+
+    tin, _, _ = harbour_tin
+    path = tmp_path / "dem.tif"
+    table = tmp_path / "dem.tif.aux.xml"
+    run = {"CELL_SIZE": GRID_CELL, "OUTPUT_DEM": str(path)}
+    first = processing.run("tin_refine:tintodem", {**tin_inputs(tin), **run})
+    assert table.exists() and read_dem(path)["count"] == 4
+    assert json.loads(first["GRID"])["outputs"] == [str(path), str(table)]
+    again = processing.run("tin_refine:tintodem", {**tin_inputs(tin, vertices=False), **run})
+    assert not table.exists() and read_dem(path)["count"] == 3
+    assert json.loads(again["GRID"])["outputs"] == [str(path)]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dem.tif"]
+
+
+@needs_qgis
 def test_tin_to_dem_without_vertices_extent_and_template(harbour_tin, tmp_path):
     import processing
     from qgis.core import QgsProcessingFeedback
