@@ -298,6 +298,68 @@ def test_build_dem_of_a_compilation_alike_in_cli_and_plugin(tmp_path):
 
 
 @needs_qgis
+@needs_cli
+def test_real_shoreline_clipped_to_a_box_closed_alike_everywhere(tmp_path):
+    """Issue 15's open coastline in both front ends: the committed cut of the NOAA cell's
+    COALNE (20 ends on a lon/lat box), water soundings on a grid over the box written
+    with QGIS's GDAL; every end is closed along the extent, no triangle's centroid lies on
+    the cell's land, the same TIN in the CLI, the plugin and qgis_process."""
+    from osgeo import ogr, osr
+
+    cut = ROOT / "tests" / "data" / "noaa_coalne_cut" / "coast_cut.gpkg"
+    source = ogr.Open(str(cut))
+    land = ogr.Geometry(ogr.wkbMultiPolygon)
+    for feature in source.GetLayerByName("land"):
+        land = land.Union(feature.GetGeometryRef())
+    wet_of = land.Buffer(2e-5)
+    grid = tmp_path / "water.gpkg"
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(4326)
+    ds = ogr.GetDriverByName("GPKG").CreateDataSource(str(grid))
+    layer = ds.CreateLayer("soundings", srs, ogr.wkbPoint)
+    layer.CreateField(ogr.FieldDefn("depth", ogr.OFTReal))
+    layer.StartTransaction()
+    for i in range(121):
+        for j in range(121):
+            point = ogr.CreateGeometryFromWkt(
+                f"POINT ({-76.50 + 0.03 * j / 120!r} {38.90 + 0.03 * i / 120!r})"
+            )
+            if wet_of.Intersects(point):
+                continue
+            feature = ogr.Feature(layer.GetLayerDefn())
+            feature.SetField("depth", 3.0 + 0.01 * j)
+            feature.SetGeometry(point)
+            layer.CreateFeature(feature)
+    layer.CommitTransaction()
+    ds = None
+    cli_args = ["build", f"{grid}:soundings", "--coastline", f"{cut}:coastline", "-q"]
+    parameters = {
+        "SOUNDINGS": f"{grid}|layername=soundings",
+        "COASTLINE": [f"{cut}|layername=coastline"],
+    }
+    built = three_ways(cli_args, parameters, tmp_path)
+    (cli, cli_report), *others = built
+    assert cli_report["coastline_ends_closed"] == 20 and cli_report["coastline_open_ends"] == []
+    assert cli_report["soundings_outside_domain"] == 0
+    for tin, report in others:
+        assert_same(cli, tin, cli_report, report)
+    # no triangle of the TIN (in lon/lat again) has its centroid on the cell's land
+    utm, lonlat = osr.SpatialReference(), osr.SpatialReference()
+    utm.ImportFromEPSG(32618)
+    lonlat.ImportFromEPSG(4326)
+    lonlat.SetAxisMappingStrategy(osr.OAMS_TRADITIONAL_GIS_ORDER)
+    to_lonlat = osr.CoordinateTransformation(utm, lonlat)
+    inland = land.Buffer(-1e-6)
+    on_land = 0
+    for triangle in cli["triangles"]:
+        x, y = (sum(corner[k] for corner in triangle) / 3 for k in (0, 1))
+        lon, lat, _ = to_lonlat.TransformPoint(x, y)
+        on_land += inland.Intersects(ogr.CreateGeometryFromWkt(f"POINT ({lon!r} {lat!r})"))
+    assert len(cli["triangles"]) > 10_000 and on_land == 0
+    assert len(built) == 3 or QGIS_PROCESS is None
+
+
+@needs_qgis
 def test_priority_lists_must_match_their_layers(tmp_path):
     import processing
     from qgis.core import QgsProcessingException

@@ -19,6 +19,7 @@ coastline does not say which side is land.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -247,7 +248,10 @@ def close_open_ends(
 
 
 def _ring_area(ring: np.ndarray) -> float:
+    """Plan area of a ring, the same to the last bit under any numpy: relative to its
+    first corner and summed exactly (``np.dot`` goes to the BLAS, whose summation order
+    differs between builds, and the closure's reach and box follow from this area)."""
     if len(ring) < 3:
         return 0.0
-    x, y = ring[:, 0], ring[:, 1]
-    return float(abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) / 2.0)
+    x, y = ring[:, 0] - ring[0, 0], ring[:, 1] - ring[0, 1]
+    return abs(math.fsum((x * np.roll(y, -1) - y * np.roll(x, -1)).tolist())) / 2.0
