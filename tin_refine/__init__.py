@@ -12,8 +12,10 @@ from __future__ import annotations
 from ._core import __version__
 from .api import conforming_delaunay, delaunay, release_memory
 from .errors import (
+    ConformityError,
     InputError,
     SteinerBudgetError,
+    TimeLimitError,
     TinRefineError,
     ValidationError,
 )
@@ -22,8 +24,10 @@ from .quality import quality
 from .validation import ValidationReport, validate
 
 __all__ = [
+    "ConformityError",
     "InputError",
     "SteinerBudgetError",
+    "TimeLimitError",
     "Tin",
     "TinRefineError",
     "ValidationError",

@@ -9,6 +9,7 @@ def conforming_delaunay(
     segments: np.ndarray,
     method: str = "etcm",
     max_steiner: int | None = None,
+    timeout: float | None = None,
 ) -> dict[str, Any]: ...
 def release_memory() -> int: ...
 def validate(

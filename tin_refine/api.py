@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import numpy as np
 
 from . import _core
-from .errors import InputError, SteinerBudgetError
+from .errors import ConformityError, InputError, SteinerBudgetError, TimeLimitError
 from .model import Tin
 
 METHODS = ("etcm", "sapidis", "bisect")
@@ -69,9 +70,16 @@ def conforming_delaunay(
     *,
     method: str = "etcm",
     max_steiner: int | None = None,
+    timeout: float | None = None,
 ) -> Tin:
     """Conforming Delaunay triangulation: every segment becomes a chain of edges and
     every triangle stays Delaunay under exact predicates.
+
+    A segment is embedded when a chain of constraint edges runs from one end to the other
+    through every input point lying exactly on it, each chain vertex within
+    ``2**-40 * M`` of the segment (M: the power of two at or above the largest input
+    coordinate; 7.6 µm at UTM coordinates). Points closer than ``2**-44 * M`` to a
+    segment are put on its chain. The engine checks this exactly before it returns.
 
     Parameters
     ----------
@@ -85,7 +93,12 @@ def conforming_delaunay(
         Refinement rule (default: "etcm"). "sapidis" and "bisect" are reimplementations
         from the ETCM paper's description, for comparison.
     max_steiner : int, optional
-        Steiner budget (default: 10·(N + M) + 100 000).
+        Steiner budget (default: from the input's geometry, ``tin.stats["steiner_budget"]``
+        says what it was).
+    timeout : float, optional
+        Seconds after which the call stops with :class:`TimeLimitError` (default: none).
+        Ctrl-C (or any Python signal handler that raises) interrupts a call within a few
+        milliseconds of work, on the main thread.
 
     Raises
     ------
@@ -93,27 +106,56 @@ def conforming_delaunay(
         For malformed input; the message names the offending index.
     SteinerBudgetError (a RuntimeError)
         When the budget runs out; ``exc.tin`` holds the partial (Delaunay) mesh.
+    ConformityError (a RuntimeError)
+        When a segment cannot be embedded; no mesh is returned.
+    TimeLimitError (a TimeoutError)
+        When ``timeout`` passes.
     """
     if method not in METHODS:
         raise InputError(f"method must be one of {METHODS}, got {method!r}")
     if max_steiner is not None and max_steiner < 0:
         raise InputError(f"max_steiner must be >= 0, got {max_steiner}")
+    if timeout is not None and not (timeout >= 0 and np.isfinite(timeout)):
+        raise InputError(f"timeout must be a finite number of seconds >= 0, got {timeout}")
     pts = _as_points(points)
     segs = _as_segments(segments)
-    try:
-        out = _core.conforming_delaunay(pts, segs, method, max_steiner)
-    except ValueError as exc:
-        raise InputError(str(exc)) from None
+    out = _call_engine(pts, segs, method, max_steiner, timeout)
     tin = _tin_from_core(out, method)
     if "budget_exceeded" in out:
-        budget, segment, a, b, left = out["budget_exceeded"]
+        budget, segment, a, b, left, work = out["budget_exceeded"]
+        spent = (
+            f"work budget ({tin.stats['flips']} flips) spent before the Steiner budget of "
+            f"{budget} points"
+            if work
+            else f"Steiner budget of {budget} points spent"
+        )
         raise SteinerBudgetError(
-            f"{method}: Steiner budget of {budget} points spent with {left} pieces left; "
-            f"stopped on segment {segment} (piece between vertices {a} and {b})",
+            f"{method}: {spent} with {left} pieces left; stopped on segment {segment} "
+            f"(piece between vertices {a} and {b})",
             tin=tin,
             segment=int(segment),
         )
     return tin
+
+
+def _call_engine(
+    pts: np.ndarray, segs: np.ndarray, method: str, max_steiner: int | None, timeout: float | None
+) -> dict[str, Any]:
+    """The binding's call, its errors mapped onto tin_refine's."""
+    try:
+        return _core.conforming_delaunay(pts, segs, method, max_steiner, timeout)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    except TimeoutError as exc:
+        raise TimeLimitError(str(exc)) from None
+    except RuntimeError as exc:
+        text = str(exc)
+        if not text.startswith("not conforming: "):
+            raise
+        found = re.search(r"segments\[(\d+)\]", text)
+        raise ConformityError(
+            text[len("not conforming: ") :], segment=int(found.group(1)) if found else None
+        ) from None
 
 
 def release_memory() -> int:
@@ -127,11 +169,8 @@ def release_memory() -> int:
     return int(_core.release_memory())
 
 
-def delaunay(points: Any, /) -> Tin:
+def delaunay(points: Any, /, *, timeout: float | None = None) -> Tin:
     """Plain Delaunay triangulation of ``points`` (exact predicates, duplicates merged)."""
     pts = _as_points(points)
-    try:
-        out = _core.conforming_delaunay(pts, np.empty((0, 2), dtype=np.int64), "etcm", None)
-    except ValueError as exc:
-        raise InputError(str(exc)) from None
+    out = _call_engine(pts, np.empty((0, 2), dtype=np.int64), "etcm", None, timeout)
     return _tin_from_core(out, "delaunay")

@@ -30,6 +30,20 @@ class SteinerBudgetError(TinRefineError, RuntimeError):
         self.segment = segment
 
 
+class ConformityError(TinRefineError, RuntimeError):
+    """The engine could not embed a segment as a chain of edges (its final exact check
+    failed, or noding did not settle); no mesh is returned. ``segment`` is the input
+    segment named in the message."""
+
+    def __init__(self, message: str, *, segment: int | None = None) -> None:
+        super().__init__(message)
+        self.segment = segment
+
+
+class TimeLimitError(TinRefineError, TimeoutError):
+    """An engine call ran past its ``timeout``; nothing is returned."""
+
+
 class ValidationError(TinRefineError, RuntimeError):
     """A mesh failed the exact checks of :func:`tin_refine.validate`."""
 

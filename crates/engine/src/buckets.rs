@@ -88,6 +88,37 @@ impl BucketGrid {
         1.0 / self.inverse_size
     }
 
+    /// The half-width of the windows `for_each_near_segment` uses along a segment of
+    /// `length` when asked for `reach`: every point within half of it is visited.
+    pub fn segment_reach(&self, length: f64, reach: f64) -> f64 {
+        let most = 2 * (self.columns + self.rows) + 1;
+        reach.max(self.bucket_size()).max(length / most as f64)
+    }
+
+    /// Calls `f` with every point id in the buckets meeting the boxes of half-width
+    /// `reach` (at least) centred along the segment p–q: every point within `reach / 2`
+    /// of the segment, and some more, possibly several times.
+    ///
+    /// Windows are a bucket apart (or `reach`), but never more than the grid has buckets
+    /// across: a grid of a few points has tiny buckets, and a long segment would
+    /// otherwise be cut into billions of windows.
+    pub fn for_each_near_segment(
+        &self,
+        p: [f64; 2],
+        q: [f64; 2],
+        reach: f64,
+        mut f: impl FnMut(u32),
+    ) {
+        let length = (q[0] - p[0]).hypot(q[1] - p[1]);
+        let reach = self.segment_reach(length, reach);
+        let steps = (length / reach).ceil().max(1.0) as usize;
+        for k in 0..=steps {
+            let t = k as f64 / steps as f64;
+            let x = [p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])];
+            self.for_each_near(x, reach, &mut f);
+        }
+    }
+
     /// Calls `f` with every point id in the buckets meeting the box `x ± reach`.
     pub fn for_each_near(&self, x: [f64; 2], reach: f64, mut f: impl FnMut(u32)) {
         let (c0, c1) = (

@@ -1,16 +1,17 @@
 //! The whole pipeline from points and segments to a conforming Delaunay mesh:
-//! check input → merge duplicates → (node crossings ‖ Delaunay) → refine → flat output.
+//! check input → merge duplicates → (node ‖ Delaunay) → refine → check → flat output.
 
+use crate::budget;
+use crate::control::Control;
 use crate::error::Error;
-use crate::etcm::{
-    split_units, split_units_by_grid, BudgetExceeded, Method, Plan, RefineStats, Refiner, Units,
-};
+use crate::etcm::{BudgetExceeded, Method, Plan, RefineStats, RefineStop, Refiner, Settings};
 use crate::input::check_input;
 use crate::insert::{locate, Location as Walked};
 use crate::interp::{interpolate, value_in, Location as At, Outside as InterpOutside};
-use crate::mesh::EMPTY;
-use crate::noding::{node_segments, node_segments_of, NodingResult};
+use crate::mesh::{Mesh, EMPTY};
+use crate::noding::{node, Chains};
 use crate::order::{dedupe_and_order, PointOrder};
+use crate::precision::Precision;
 use crate::triangulate::Triangulation;
 
 #[derive(Debug, Clone)]
@@ -33,10 +34,11 @@ impl Default for Options {
 pub struct Stats {
     pub duplicates_merged: usize,
     pub crossings_noded: usize,
-    pub noding_unresolved: usize,
     pub zero_length_dropped: usize,
     pub duplicate_segments_dropped: usize,
     pub flips: u64,
+    /// The Steiner budget the call ran with (given, or the default for its input).
+    pub steiner_budget: usize,
     pub refine: RefineStats,
     /// Seconds spent in each stage, in pipeline order.
     pub timings: Timings,
@@ -51,6 +53,8 @@ pub struct Timings {
     pub noding: f64,
     pub delaunay: f64,
     pub refine: f64,
+    /// The exact check that every segment is embedded, before anything is returned.
+    pub check: f64,
     pub output: f64,
 }
 
@@ -89,12 +93,6 @@ impl Conformed {
     }
 }
 
-/// Default budget: far above what any method needs on sane input (ETCM adds well under
-/// one point per input point), low enough that a runaway ends in seconds.
-fn default_budget(n_points: usize, n_segments: usize) -> usize {
-    10 * (n_points + n_segments) + 100_000
-}
-
 /// Conforming Delaunay triangulation of `points` with every segment embedded as a chain
 /// of edges. Segments are pairs of indices into `points`.
 pub fn conforming_delaunay(
@@ -102,8 +100,19 @@ pub fn conforming_delaunay(
     segments: &[[i64; 2]],
     options: &Options,
 ) -> Result<Conformed, Error> {
+    conforming_delaunay_with(points, segments, options, &Control::none())
+}
+
+/// [`conforming_delaunay`] that `control` can stop (its deadline, its cancel callback),
+/// with `Error::TimedOut` or `Error::Cancelled`.
+pub fn conforming_delaunay_with(
+    points: &[[f64; 2]],
+    segments: &[[i64; 2]],
+    options: &Options,
+    control: &Control,
+) -> Result<Conformed, Error> {
     let beside = points.len() + segments.len() >= BESIDE_FROM;
-    conform(points, segments, options, beside)
+    conform(points, segments, options, control, beside)
 }
 
 /// [`conforming_delaunay`], noding and the output's constraint edges on a second thread
@@ -112,24 +121,24 @@ fn conform(
     points: &[[f64; 2]],
     segments: &[[i64; 2]],
     options: &Options,
+    control: &Control,
     beside: bool,
 ) -> Result<Conformed, Error> {
     let mut clock = Clock::start();
     check_input(points, segments)?;
+    let precision = Precision::of(points);
     // The mesh numbers its vertices in insertion (BRIO) order, not input order: ids then
     // follow the Hilbert curve, so the coordinates and triangles that a walk, a flip or a
     // rotation around a vertex touches are close in memory. With input order every such
     // access is a cache miss at 1e6 points. `order[v]` is the input row of mesh vertex v.
-    // (Ids in pure Hilbert order, inserted in BRIO order, made the triangulation 6 %
-    // slower at 1e6: its reads of the points being inserted no longer stream.)
     let PointOrder {
         duplicate_of: dup,
         order,
     } = dedupe_and_order(points);
     let n_kept = order.len();
-    // Segment ids along the way: input → non-zero-length → split at vertices → noded.
-    // The mesh ids of the segments' ends need the inverse of `order`: a scatter across
-    // the whole id range, so it is made beside the triangulation with noding (below).
+    // Segment ids along the way: input → non-zero-length (mesh ids) → noded units. The
+    // mesh ids of the segments' ends need the inverse of `order`: a scatter across the
+    // whole id range, so it is made beside the triangulation with noding (below).
     let segment_ids = || -> (Vec<[u32; 2]>, Vec<u32>) {
         let mut internal = vec![EMPTY; points.len()];
         for (v, &i) in order.iter().enumerate() {
@@ -145,28 +154,32 @@ fn conform(
             .filter(|(s, _)| s[0] != s[1])
             .unzip()
     };
-    // Noding, and the refinement plan when noding makes no vertex, need the coordinates
-    // only: for large inputs they are made on a second thread beside the triangulation.
+    // Noding and the refinement plan need the coordinates only: for large inputs they are
+    // made on a second thread beside the triangulation.
     let gather = || order.iter().map(|&i| points[i as usize]);
     let early_job = || {
         let (nonzero, nonzero_input) = segment_ids();
-        let copy = if nonzero.is_empty() {
+        let coords: Vec<[f64; 2]> = if nonzero.is_empty() {
             Vec::new()
         } else {
             gather().collect()
         };
-        let early = node_and_plan(copy, &nonzero);
-        (nonzero, nonzero_input, early)
+        let noded = node(coords, &nonzero, precision).map(|mut noded| {
+            let units = std::mem::take(&mut noded.units);
+            let plan = Plan::new(&noded.points, units);
+            (noded, plan)
+        });
+        (nonzero, nonzero_input, noded)
     };
     let triangulate = || {
         // Room for the vertices noding and refinement will add (ETCM adds about one per
         // segment, bisection 1.6), so the mesh arrays do not move while they grow.
         let mut coords: Vec<[f64; 2]> = Vec::with_capacity(n_kept + 2 * segments.len() + 1024);
         coords.extend(gather());
-        Triangulation::in_given_order(coords)
+        Triangulation::in_given_order(coords, control)
     };
     let check_and_merge = clock.lap();
-    let (built, (nonzero, nonzero_input, (early, plan))) = if beside && !segments.is_empty() {
+    let (built, (nonzero, nonzero_input, noded)) = if beside && !segments.is_empty() {
         std::thread::scope(|scope| {
             let job = scope.spawn(early_job);
             let built = triangulate();
@@ -181,57 +194,46 @@ fn conform(
     };
     let mut tri = built?;
     let delaunay = clock.lap();
-    let (split, noded) = if plan.is_some() {
-        // No crossing: the plan's units are the noded pieces split at the vertices lying
-        // on them, found beside the triangulation (`split_units_by_grid`), so the walk
-        // along every segment that `split_units` makes is not needed.
-        // Noding ran on `nonzero` itself: its parents are already non-zero segment ids,
-        // so the unit → segment step of `input_of` is the identity here.
-        let split = Units {
-            ends: Vec::new(),
-            owner: (0..nonzero.len() as u32).collect(),
-            on_vertices: early.touches,
-            merged: 0,
-        };
-        (split, early)
-    } else {
-        // Crossings: split at input vertices lying on segments before noding again, so
-        // crossings are computed between the pieces that refinement will embed, and a
-        // vertex on a segment is always a vertex of its chain even where a rounded
-        // crossing later bends the piece.
-        drop(early);
-        let split = split_units(&tri.mesh, &nonzero);
-        let noded = node_segments(&tri.mesh.coords, &split.ends);
-        for &p in &noded.points[n_kept..] {
-            let hint = tri.inserter.hint;
-            tri.add_vertex(p, hint);
-        }
-        (split, noded)
-    };
-    // The mesh owns the coordinates now; noding's copy would only add to the peak.
-    let n_crossing_vertices = noded.points.len().saturating_sub(n_kept);
-    let mut noded = noded;
+    let (mut noded, plan) = noded.map_err(|u| Error::NodingUnresolved {
+        segment: nonzero_input[u.segment as usize] as usize,
+    })?;
+    // Crossing vertices go into the mesh after the points (ids from `n_kept` on).
+    let crossing_points = noded.points.split_off(n_kept.min(noded.points.len()));
+    let n_crossing_vertices = crossing_points.len();
+    for p in crossing_points {
+        let hint = tri.inserter.hint;
+        tri.add_vertex(p, hint);
+    }
     noded.points = Vec::new();
-    let input_of = |k: u32| nonzero_input[split.owner[noded.parent[k as usize] as usize] as usize];
+    let unit_input = plan.unit_segments().to_vec();
+    let merged_units = plan.merged;
+    let input_of = |unit: u32| nonzero_input[unit_input[unit as usize] as usize];
     let noding = clock.lap();
-    let budget = options
-        .max_steiner
-        .unwrap_or_else(|| default_budget(points.len(), segments.len()));
-    // Without crossings the noded pieces are the split units already. A crossing noded at
-    // a piece's end (or at a new vertex) makes pieces that may run through other vertices.
-    let no_new_vertices = n_crossing_vertices == 0 && noded.crossings_at_ends == 0;
-    let mut refiner = match plan {
-        Some(plan) => Refiner::with_plan(&mut tri, plan, options.method, budget),
-        None => Refiner::new(
-            &mut tri,
-            &noded.segments,
-            options.method,
-            budget,
-            no_new_vertices,
-        ),
+    let items = points.len() + segments.len();
+    let settings = Settings {
+        method: options.method,
+        max_steiner: options.max_steiner.unwrap_or(budget::floor(items)),
+        grow_for: options.max_steiner.is_none().then_some(items),
+        precision,
+        control: *control,
     };
-    let budget_exceeded = refiner.run().err();
+    let mut refiner = Refiner::with_plan(&mut tri, plan, settings);
+    let stopped = refiner.run().err();
+    let budget_exceeded = match stopped {
+        Some(RefineStop::Control(stop)) => return Err(stop.into()),
+        Some(RefineStop::Budget(b)) => Some(b),
+        None => None,
+    };
     let refine = clock.lap();
+    if budget_exceeded.is_none() {
+        check_embedded(&refiner, &noded.chains, &unit_input).map_err(|(segment, reason)| {
+            Error::NotConforming {
+                segment: nonzero_input[segment as usize] as usize,
+                reason,
+            }
+        })?;
+    }
+    let check = clock.lap();
     // Back to output numbering: input rows, then noding's and refinement's vertices in the
     // order they were made (mesh ids from `n_kept` on are already in that order).
     let shift = (points.len() - n_kept) as u32;
@@ -243,38 +245,34 @@ fn conform(
         }
     };
     let budget_exceeded = budget_exceeded.map(|mut b| {
-        b.piece.segment = input_of(refiner.segment_of(b.piece.segment));
+        b.piece.segment = input_of(b.piece.segment);
         b.piece.a = external(b.piece.a);
         b.piece.b = external(b.piece.b);
         b
     });
-    let mut refine_stats = refiner.stats.clone();
-    refine_stats.split_at_vertices += split.on_vertices;
+    let refine_stats = refiner.stats.clone();
     let mut added_vertex_segment: Vec<u32> = noded
         .vertex_parents
         .iter()
-        .map(|p| input_of_split(&split, &nonzero_input, p[0]))
+        .map(|p| nonzero_input[p[0] as usize])
         .collect();
-    added_vertex_segment.extend(
-        refiner
-            .steiner_unit
-            .iter()
-            .map(|&u| input_of(refiner.segment_of(u))),
-    );
-    let finished = refiner.into_constraint_edges();
+    added_vertex_segment.extend(refiner.steiner_unit.iter().map(|&u| input_of(u)));
+    let embedded: Vec<([u32; 2], u32)> = refiner.embedded().collect();
+    drop(refiner);
     let stats = Stats {
         duplicates_merged: n_kept.abs_diff(points.len()),
-        crossings_noded: noded.crossings + noded.crossings_at_ends,
-        noding_unresolved: noded.unresolved,
+        crossings_noded: noded.crossings + noded.crossings_at_vertices,
         zero_length_dropped: segments.len() - nonzero.len(),
-        duplicate_segments_dropped: split.merged + noded.duplicate_segments + noded.overlaps,
+        duplicate_segments_dropped: noded.duplicate_segments + merged_units,
         flips: tri.inserter.flips,
+        steiner_budget: refine_stats.steiner_budget,
         refine: refine_stats,
         timings: Timings {
             check_and_merge,
             noding,
             delaunay,
             refine,
+            check,
             output: 0.0,
         },
     };
@@ -284,12 +282,14 @@ fn conform(
     // The constraint edges (renumbered and sorted) and the triangles (renumbered) are
     // independent: for large inputs the edges are made on a second thread.
     let constraint_edges = || {
-        let mut edges: Vec<([u32; 2], u32)> = Vec::with_capacity(finished.len());
-        edges.extend(finished.iter().map(|([a, b], s)| {
+        let mut edges: Vec<([u32; 2], u32)> = Vec::with_capacity(embedded.len());
+        edges.extend(embedded.iter().map(|&([a, b], u)| {
             let (a, b) = (external(a), external(b));
-            ([a.min(b), a.max(b)], input_of(s))
+            ([a.min(b), a.max(b)], input_of(u))
         }));
         edges.sort_unstable();
+        // An edge two units embedded (a path through a shared cluster) is listed once.
+        edges.dedup_by_key(|e| e.0);
         edges
     };
     let triangles = || {
@@ -313,7 +313,7 @@ fn conform(
     } else {
         (constraint_edges(), triangles())
     };
-    drop(finished);
+    drop(embedded);
     tri.mesh.triangles = Vec::new();
     let mut vertices = Vec::with_capacity(points.len() + tri.mesh.coords.len() - n_kept);
     vertices.extend_from_slice(points);
@@ -335,28 +335,92 @@ fn conform(
     Ok(out)
 }
 
-/// Inputs from this size on (points plus segments) are noded on a second thread while
-/// the triangulation is built; below it a thread costs more than it saves. At 1e6 points
-/// this takes noding (40 ms), the walk along every segment that noding needed first
-/// (45 ms, now left to refinement when nothing crosses) and refinement's plan (20 ms)
-/// off the critical path. The same inputs make their output's constraint edges on a
-/// second thread while the triangles are renumbered (at 1e6 points the output stage's
-/// best time went from 40 to 31 ms).
-const BESIDE_FROM: usize = 20_000;
-
-/// Nodes `segments` on `coords` (which it keeps as the noding's points) and, when noding
-/// made no crossing, plans the refinement of the noded pieces as units.
-fn node_and_plan(coords: Vec<[f64; 2]>, segments: &[[u32; 2]]) -> (NodingResult, Option<Plan>) {
-    let noded = node_segments_of(coords, segments);
-    let crossed = noded.crossings > 0 || noded.crossings_at_ends > 0 || noded.unresolved > 0;
-    let plan = (!crossed).then(|| {
-        Plan::new(
-            &noded.points,
-            split_units_by_grid(&noded.points, &noded.segments),
-        )
-    });
-    (noded, plan)
+/// The final exact check: every unit is a path of embedded edges, each an edge of the
+/// mesh, from one end to the other; and every split segment's chain runs through units.
+/// `Err((given segment, reason))` names the first segment that is not embedded.
+///
+/// Cheap beside the build (a sort of the embedded edges and a walk per unit), and the
+/// last line of defence: refinement's rules are meant to embed every unit, and a piece it
+/// gives up, a path it misses, or an edge a later insertion removed unnoticed would
+/// otherwise leave a mesh that is not conforming without an error.
+fn check_embedded(
+    refiner: &Refiner,
+    chains: &Chains,
+    unit_input: &[u32],
+) -> Result<(), (u32, String)> {
+    let mesh: &Mesh = refiner.mesh();
+    let units = refiner.unit_ends();
+    let mut by_unit: Vec<(u32, u32, u32)> =
+        refiner.embedded().map(|([a, b], u)| (u, a, b)).collect();
+    by_unit.sort_unstable();
+    for &(u, a, b) in &by_unit {
+        if mesh.find_edge(a, b).is_none() {
+            let reason = format!("its embedded edge ({a}, {b}) is not an edge of the mesh");
+            return Err((unit_input[u as usize], reason));
+        }
+    }
+    let mut rest = &by_unit[..];
+    for (u, &[a, b]) in units.iter().enumerate() {
+        let n = rest.iter().take_while(|e| e.0 == u as u32).count();
+        let (mine, later) = rest.split_at(n);
+        rest = later;
+        let whole = n == 1 && (mine[0].1, mine[0].2) == (a, b);
+        if !whole && !connects(mine, a, b) {
+            let reason = format!(
+                "its piece between vertices {a} and {b} is not a chain of edges ({n} edges embedded)"
+            );
+            return Err((unit_input[u], reason));
+        }
+    }
+    for (k, &s) in chains.segments.iter().enumerate() {
+        for pair in chains.chain(k).windows(2) {
+            let piece = [pair[0].min(pair[1]), pair[0].max(pair[1])];
+            if units.binary_search(&piece).is_err() {
+                let reason = format!("its chain's piece {piece:?} is not a unit");
+                return Err((s, reason));
+            }
+        }
+    }
+    Ok(())
 }
+
+/// Whether the edges `(_, x, y)` connect `a` to `b` (breadth first over adjacency lists
+/// made by one sort: a unit cut into a hundred thousand pieces is checked in linear time).
+fn connects(edges: &[(u32, u32, u32)], a: u32, b: u32) -> bool {
+    let mut half: Vec<(u32, u32)> = Vec::with_capacity(2 * edges.len());
+    for &(_, u, w) in edges {
+        half.push((u, w));
+        half.push((w, u));
+    }
+    half.sort_unstable();
+    let neighbours = |x: u32| {
+        let start = half.partition_point(|&(u, _)| u < x);
+        half[start..]
+            .iter()
+            .take_while(move |&&(u, _)| u == x)
+            .map(|&(_, w)| w)
+    };
+    let mut reached: crate::hash::FastSet<u32> = crate::hash::FastSet::default();
+    reached.insert(a);
+    let mut queue = vec![a];
+    while let Some(x) = queue.pop() {
+        for y in neighbours(x) {
+            if y == b {
+                return true;
+            }
+            if reached.insert(y) {
+                queue.push(y);
+            }
+        }
+    }
+    false
+}
+
+/// Inputs from this size on (points plus segments) are noded on a second thread while
+/// the triangulation is built; below it a thread costs more than it saves. The same inputs
+/// make their output's constraint edges on a second thread while the triangles are
+/// renumbered.
+const BESIDE_FROM: usize = 20_000;
 
 /// Lap timer for the stage timings.
 struct Clock(std::time::Instant);
@@ -373,11 +437,6 @@ impl Clock {
         self.0 = now;
         seconds
     }
-}
-
-/// Input segment of split unit `unit` (noding's `vertex_parents` refer to its input, the units).
-fn input_of_split(split: &Units, nonzero_input: &[u32], unit: u32) -> u32 {
-    nonzero_input[split.owner[unit as usize] as usize]
 }
 
 /// Plain Delaunay triangulation (no segments).
@@ -402,7 +461,7 @@ pub fn delaunay_values(
     check_input(points, &[])?;
     let PointOrder { order, .. } = dedupe_and_order(points);
     let coords: Vec<[f64; 2]> = order.iter().map(|&i| points[i as usize]).collect();
-    let tri = Triangulation::in_given_order(coords)?;
+    let tri = Triangulation::in_given_order(coords, &Control::none())?;
     // Values are computed with the input numbering and the mesh's corner order, as the
     // output of `delaunay` has them, so that they match `interpolate` on it exactly.
     let corners = |t: u32| tri.mesh.corners(t).map(|v| order[v as usize]);
@@ -505,8 +564,9 @@ mod tests {
         for crossing in [false, true] {
             let (points, segments) = crowded_case(crossing);
             let options = Options::default();
-            let alone = conform(&points, &segments, &options, false).unwrap();
-            let beside = conform(&points, &segments, &options, true).unwrap();
+            let none = Control::none();
+            let alone = conform(&points, &segments, &options, &none, false).unwrap();
+            let beside = conform(&points, &segments, &options, &none, true).unwrap();
             assert_eq!(alone.vertices, beside.vertices);
             assert_eq!(alone.triangles, beside.triangles);
             assert_eq!(alone.constraint_edges, beside.constraint_edges);

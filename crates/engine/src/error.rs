@@ -20,6 +20,24 @@ pub enum Error {
     TooFewPoints { distinct: usize },
     /// Every point lies on one line: there is no triangle.
     AllCollinear { n_points: usize },
+    /// Noding did not settle: rounding kept making crossings near this input segment.
+    NodingUnresolved { segment: usize },
+    /// This input segment could not be embedded as a chain of edges (the final exact check
+    /// found it broken); the mesh is not returned.
+    NotConforming { segment: usize, reason: String },
+    /// The caller's cancel callback asked to stop (for the Python binding: a signal).
+    Cancelled,
+    /// The time limit given ran out.
+    TimedOut { seconds: f64 },
+}
+
+impl From<crate::control::Stop> for Error {
+    fn from(stop: crate::control::Stop) -> Self {
+        match stop {
+            crate::control::Stop::Cancelled => Error::Cancelled,
+            crate::control::Stop::TimedOut { seconds } => Error::TimedOut { seconds },
+        }
+    }
 }
 
 impl fmt::Display for Error {
@@ -49,6 +67,16 @@ impl fmt::Display for Error {
                     "all {n_points} distinct points are collinear: no triangle exists"
                 )
             }
+            Error::NodingUnresolved { segment } => write!(
+                f,
+                "segments[{segment}]: noding did not settle (rounding kept making new \
+                 crossings with nearly coincident segments)"
+            ),
+            Error::NotConforming { segment, reason } => {
+                write!(f, "segments[{segment}] could not be embedded: {reason}")
+            }
+            Error::Cancelled => write!(f, "cancelled"),
+            Error::TimedOut { seconds } => write!(f, "time limit of {seconds} s reached"),
         }
     }
 }

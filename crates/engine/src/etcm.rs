@@ -20,13 +20,15 @@
 //! 3. otherwise cut it by the method's rule (`etcm`, `sapidis` or `bisect`);
 //! 4. every finished edge that an insertion flips away goes back on the stack.
 
-use crate::buckets::BucketGrid;
+use crate::budget;
+use crate::control::{Control, Poll, Stop};
 use crate::finished::FinishedEdges;
 use crate::hash::FastSet;
 use crate::insert::{locate, Location};
 use crate::mesh::{next_halfedge, prev_halfedge, Mesh, EMPTY, GHOST};
-use crate::noding::magnitude;
+use crate::noding::{magnitude, Units};
 use crate::order::hilbert_keys;
+use crate::precision::Precision;
 use crate::predicates::{incircle, orient2d};
 use crate::triangulate::Triangulation;
 
@@ -68,8 +70,13 @@ pub struct RefineStats {
     pub guarantee_misses: usize,
     /// Cuts that fell back to the plain midpoint because no point was strictly inside.
     pub fallback_midpoints: usize,
-    /// Pieces given up because their ends are neighbouring floats (no point between).
-    pub unsplittable_pieces: usize,
+    /// Pieces that no cut could split (too short, or the cut fell on a vertex) and that
+    /// were embedded through a path of mesh edges close to the unit instead.
+    pub embedded_by_path: usize,
+    /// Pieces neither cut nor embedded by a path (the final check then names the segment).
+    pub unembedded_pieces: usize,
+    /// The Steiner budget in force at the end (given, or the default, grown if needed).
+    pub steiner_budget: usize,
 }
 
 /// What stopped a refinement before every piece was embedded.
@@ -78,12 +85,34 @@ pub struct BudgetExceeded {
     pub max_steiner: usize,
     pub piece: Piece,
     pub pieces_left: usize,
+    /// The work budget (flips) ran out first, not the points: insertions into a band of
+    /// nearly collinear constraints a hair apart flip more edges the more points it has.
+    pub work: bool,
 }
 
-pub struct Refiner<'t> {
+/// Why `Refiner::run` returned early.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RefineStop {
+    Budget(BudgetExceeded),
+    Control(Stop),
+}
+
+pub struct Refiner<'t, 'c> {
     tri: &'t mut Triangulation,
     method: Method,
     max_steiner: usize,
+    /// The inserter's flip count at which refinement stops (the work budget).
+    max_flips: u64,
+    /// See `Settings::grow_for`; taken when the budget grows.
+    grow_for: Option<usize>,
+    precision: Precision,
+    control: Control<'c>,
+    poll: Poll,
+    /// ρ of the call: pieces no longer than this need no cut (they are Gabriel, see
+    /// `precision.rs`); cuts stay at least a quarter of it from a piece's ends.
+    snap: f64,
+    /// δ of the call: how far from its unit a path may wander (`embed_by_path`).
+    chain_tolerance: f64,
     finished: FinishedEdges,
     remain: Vec<Piece>,
     /// Per segment: its end where it meets another segment at a small angle, or `EMPTY`
@@ -104,6 +133,11 @@ pub struct Refiner<'t> {
     unit_segment: Vec<u32>,
     /// Unit of each vertex added by refinement, in order of addition (see `segment_of`).
     pub steiner_unit: Vec<u32>,
+    /// Pieces that could be neither cut nor embedded along a path.
+    pub unembedded: Vec<Piece>,
+    /// Finished edges that a path embedded for a second unit (`finished` keeps one unit
+    /// per edge); rare, so a list.
+    shared: Vec<([u32; 2], u32)>,
     pub stats: RefineStats,
 }
 
@@ -138,19 +172,26 @@ pub struct Plan {
     units: Vec<[u32; 2]>,
     unit_segment: Vec<u32>,
     on_vertices: usize,
+    /// Pieces noding merged into another (overlaps).
+    pub merged: usize,
     remain: Vec<Piece>,
     segment_apex: Vec<u32>,
     fans: Fans,
 }
 
 impl Plan {
+    /// The given segment of each unit.
+    pub fn unit_segments(&self) -> &[u32] {
+        &self.unit_segment
+    }
+
     /// `coords` are the vertex coordinates the mesh will have when refinement starts.
     pub fn new(coords: &[[f64; 2]], units: Units) -> Self {
         let Units {
             ends: units,
             owner: unit_segment,
             on_vertices,
-            ..
+            merged,
         } = units;
         let remain = canonical_pieces(coords, &units);
         let apexes = small_angle_apexes(coords, &units);
@@ -171,6 +212,7 @@ impl Plan {
             units,
             unit_segment,
             on_vertices,
+            merged,
             remain,
             segment_apex,
             fans,
@@ -188,34 +230,29 @@ enum Start {
     Crossing(u32),
 }
 
-impl<'t> Refiner<'t> {
-    /// `segments` are [a, b] vertex pairs of `tri`, already noded (no two cross).
-    /// `segments_are_units`: the caller guarantees no two segments overlap or repeat, so
-    /// the split walk can be skipped. A vertex lying on a segment is then met by the
-    /// pieces' own walks and split at there (`Start::Through`).
-    pub fn new(
-        tri: &'t mut Triangulation,
-        segments: &[[u32; 2]],
-        method: Method,
-        max_steiner: usize,
-        segments_are_units: bool,
-    ) -> Self {
-        let units = if segments_are_units {
-            Units::as_given(segments)
-        } else {
-            split_units(&tri.mesh, segments)
-        };
-        let plan = Plan::new(&tri.mesh.coords, units);
-        Self::with_plan(tri, plan, method, max_steiner)
-    }
+/// How a refinement runs: the rule, the Steiner budget, the precision of the call and
+/// what may stop it.
+#[derive(Debug, Clone, Copy)]
+pub struct Settings<'c> {
+    pub method: Method,
+    pub max_steiner: usize,
+    /// `Some(N + M)` when `max_steiner` is the default: on reaching it, the budget grows
+    /// with the input's geometric need (`budget.rs`), once.
+    pub grow_for: Option<usize>,
+    pub precision: Precision,
+    pub control: Control<'c>,
+}
 
+impl<'t, 'c> Refiner<'t, 'c> {
     /// Refinement of `plan`'s units, which must be made on `tri`'s coordinates.
-    pub fn with_plan(
-        tri: &'t mut Triangulation,
-        plan: Plan,
-        method: Method,
-        max_steiner: usize,
-    ) -> Self {
+    pub fn with_plan(tri: &'t mut Triangulation, plan: Plan, settings: Settings<'c>) -> Self {
+        let Settings {
+            method,
+            max_steiner,
+            grow_for,
+            precision,
+            control,
+        } = settings;
         let Plan {
             units,
             unit_segment,
@@ -223,13 +260,22 @@ impl<'t> Refiner<'t> {
             remain,
             segment_apex,
             fans,
+            ..
         } = plan;
         let first_steiner = tri.mesh.coords.len() as u32;
+        let flips_so_far = tri.inserter.flips;
         tri.inserter.record_removed = true;
         Refiner {
             tri,
             method,
             max_steiner,
+            max_flips: flips_so_far.saturating_add(budget::work(max_steiner)),
+            grow_for,
+            precision,
+            control,
+            poll: Poll::default(),
+            snap: precision.snap(),
+            chain_tolerance: precision.chain_tolerance(),
             finished: FinishedEdges::with_capacity(first_steiner as usize, 2 * units.len()),
             remain,
             segment_apex,
@@ -240,18 +286,28 @@ impl<'t> Refiner<'t> {
             unit_ends: units,
             unit_segment,
             steiner_unit: Vec::new(),
+            unembedded: Vec::new(),
+            shared: Vec::new(),
             stats: RefineStats {
                 split_at_vertices: on_vertices,
+                steiner_budget: max_steiner,
                 ..RefineStats::default()
             },
         }
     }
 
-    /// Runs to completion, or until the Steiner budget is spent.
-    pub fn run(&mut self) -> Result<(), BudgetExceeded> {
+    /// Runs to completion, or until the Steiner budget is spent or the control stops it.
+    ///
+    /// Every step makes progress that cannot be undone without an insertion: it marks a
+    /// piece, splits it at a vertex strictly inside it, inserts a Steiner point (counted
+    /// against the budget), or embeds it along a path (or gives it up). Pieces only come
+    /// back when an insertion removes a finished edge. So the loop ends once the budget
+    /// ends the insertions.
+    pub fn run(&mut self) -> Result<(), RefineStop> {
         while let Some(piece) = self.remain.pop() {
             self.stats.pieces_processed += 1;
-            self.step(piece)?;
+            self.poll.tick(&self.control).map_err(RefineStop::Control)?;
+            self.step(piece).map_err(RefineStop::Budget)?;
         }
         Ok(())
     }
@@ -259,6 +315,22 @@ impl<'t> Refiner<'t> {
     /// Input segment of unit `u`.
     pub fn segment_of(&self, unit: u32) -> u32 {
         self.unit_segment[unit as usize]
+    }
+
+    /// Every embedded edge with its unit ([lower, higher], unit), edges that two units
+    /// embedded listed once per unit.
+    pub fn embedded(&self) -> impl Iterator<Item = ([u32; 2], u32)> + '_ {
+        self.finished.iter().chain(self.shared.iter().copied())
+    }
+
+    /// [lower id, higher id] of each unit.
+    pub fn unit_ends(&self) -> &[[u32; 2]] {
+        &self.unit_ends
+    }
+
+    /// The mesh being refined.
+    pub fn mesh(&self) -> &crate::mesh::Mesh {
+        &self.tri.mesh
     }
 
     /// The finished edges, for the output; the mesh is free again once they are taken.
@@ -287,12 +359,23 @@ impl<'t> Refiner<'t> {
                 return Ok(());
             }
         };
-        if self.stats.steiner_points >= self.max_steiner {
+        let mut work = self.tri.inserter.flips >= self.max_flips;
+        if (self.stats.steiner_points >= self.max_steiner || work) && self.grow_budget() {
+            work = false;
+        }
+        if self.stats.steiner_points >= self.max_steiner || work {
             return Err(BudgetExceeded {
                 max_steiner: self.max_steiner,
                 piece,
                 pieces_left: self.remain.len() + 1,
+                work,
             });
+        }
+        // A piece no longer than ρ is Gabriel unless a vertex of a cluster sits within
+        // rounding of one of its ends (`precision.rs`): no cut can help it, a path can.
+        if distance(self.point(a), self.point(b)) <= self.snap {
+            self.embed_by_path(piece);
+            return Ok(());
         }
         match self.method {
             Method::Etcm => self.cut_etcm(piece, head, tail),
@@ -300,6 +383,25 @@ impl<'t> Refiner<'t> {
             Method::Bisect => self.cut_midpoint(piece, head),
         }
         Ok(())
+    }
+
+    /// Raises a default budget to what the input's geometry needs (`budget.rs`), once;
+    /// whether it grew.
+    fn grow_budget(&mut self) -> bool {
+        let Some(items) = self.grow_for.take() else {
+            return false;
+        };
+        let coords = &self.tri.mesh.coords[..self.first_steiner as usize];
+        let need = budget::need(coords, &self.unit_ends, self.precision);
+        let grown = budget::grown(items, need);
+        if grown <= self.max_steiner {
+            return false;
+        }
+        let spent = self.max_flips - budget::work(self.max_steiner);
+        self.max_steiner = grown;
+        self.max_flips = spent + budget::work(grown);
+        self.stats.steiner_budget = grown;
+        true
     }
 
     fn split_at_vertex(&mut self, piece: Piece, x: u32) {
@@ -380,7 +482,7 @@ impl<'t> Refiner<'t> {
             })
             .or_else(|| self.snapped_cut(piece, lo, hi, true, false))
             .unwrap_or(0.5 * (lo + hi));
-        let p = add(pa, scale(forward, middle));
+        let p = self.point_at(piece, a, middle);
         let inside_both = self.strictly_inside(head, p) && self.strictly_inside(tail, p);
         if !inside_both {
             return self.cut_midpoint(piece, head);
@@ -763,12 +865,110 @@ impl<'t> Refiner<'t> {
         } else {
             0.5
         };
-        let p = add(pa, scale(sub(pb, pa), t));
+        let p = self.point_at(piece, a, t * length);
         let Some(v) = self.insert_steiner(p, hint, piece) else {
             return;
         };
         self.push(v, b, segment);
         self.push(a, v, segment);
+    }
+
+    /// The point at distance `t` from `end` (an end of `piece`) towards the other end,
+    /// computed on the unit's own line (from the unit's two ends), and at least
+    /// `CUT_MARGIN` of ρ from both ends of the piece.
+    ///
+    /// Why the unit's line: every Steiner point of a unit then lies within rounding of
+    /// one straight line however deeply it is cut, so noding's guarantee that no other
+    /// vertex comes within ρ of the unit keeps holding for all its pieces. Computed from
+    /// the piece's own ends, each generation of cuts would drift by another rounding.
+    /// Why the margin: a cut a few ulps from an end leaves a piece that rounding cannot
+    /// split any more; one a sixteenth of ρ long is Gabriel and needs no split.
+    fn point_at(&self, piece: Piece, end: u32, t: f64) -> [f64; 2] {
+        let other = if end == piece.a { piece.b } else { piece.a };
+        let (pe, po) = (self.point(end), self.point(other));
+        let length = distance(pe, po);
+        let margin = (CUT_MARGIN * self.snap).min(0.25 * length);
+        let t = t.clamp(margin, length - margin);
+        let [u0, u1] = self.unit_ends[piece.segment as usize];
+        let p0 = self.point(u0);
+        let d = sub(self.point(u1), p0);
+        let len2 = dot(d, d);
+        let (se, so) = (dot(sub(pe, p0), d) / len2, dot(sub(po, p0), d) / len2);
+        add(p0, scale(d, se + (so - se) * (t / length)))
+    }
+
+    /// Embeds `piece` through a path of mesh edges from one end to the other whose
+    /// vertices lie within δ of its unit and within its stretch of the unit (breadth
+    /// first, so the fewest edges). For the pieces no cut can split: those no longer
+    /// than ρ that are not edges because a vertex of a tight cluster sits within
+    /// rounding of an end, and cuts that land on an existing vertex off the piece.
+    /// Such a chain meets the definition of an embedded segment (`precision.rs`). A piece
+    /// without such a path is given up and counted; the final check then names its
+    /// segment.
+    fn embed_by_path(&mut self, piece: Piece) {
+        let Piece { a, b, segment } = piece;
+        match self.path_near_unit(piece) {
+            Some(path) => {
+                self.stats.embedded_by_path += 1;
+                for pair in path.windows(2) {
+                    self.mark(pair[0], pair[1], segment);
+                }
+            }
+            None => {
+                self.stats.unembedded_pieces += 1;
+                self.unembedded.push(Piece { a, b, segment });
+            }
+        }
+    }
+
+    /// The path of `embed_by_path`, if one is found among the first `PATH_SEARCH_LIMIT`
+    /// vertices reached.
+    fn path_near_unit(&self, piece: Piece) -> Option<Vec<u32>> {
+        let m = &self.tri.mesh;
+        let [u0, u1] = self.unit_ends[piece.segment as usize];
+        let (p0, p1) = (m.point(u0), m.point(u1));
+        let (pa, pb) = (m.point(piece.a), m.point(piece.b));
+        let d = sub(p1, p0);
+        let len = dot(d, d).sqrt();
+        let tolerance = self.chain_tolerance;
+        let along = |x: [f64; 2]| dot(sub(x, p0), d) / len;
+        let (sa, sb) = (along(pa), along(pb));
+        let (lo, hi) = (sa.min(sb) - tolerance, sa.max(sb) + tolerance);
+        let near = |v: u32| {
+            if v == GHOST {
+                return false;
+            }
+            let x = m.point(v);
+            let off = (d[0] * (x[1] - p0[1]) - d[1] * (x[0] - p0[0])).abs() / len;
+            let s = along(x);
+            off <= tolerance && s >= lo && s <= hi
+        };
+        let mut previous: Vec<(u32, u32)> = vec![(piece.a, EMPTY)];
+        let mut head = 0;
+        while head < previous.len() && previous.len() < PATH_SEARCH_LIMIT {
+            let (x, _) = previous[head];
+            head += 1;
+            for e in m.outgoing(x) {
+                let y = m.dest(e);
+                if previous.iter().any(|&(v, _)| v == y) || !(y == piece.b || near(y)) {
+                    continue;
+                }
+                previous.push((y, x));
+                if y == piece.b {
+                    let mut path = vec![y];
+                    let mut at = x;
+                    while at != EMPTY {
+                        path.push(at);
+                        at = previous
+                            .iter()
+                            .find(|&&(v, _)| v == at)
+                            .map_or(EMPTY, |p| p.1);
+                    }
+                    return Some(path);
+                }
+            }
+        }
+        None
     }
 
     /// Inserts a point on the piece at distance `t` from `end` along `dir`, pulled towards
@@ -785,18 +985,19 @@ impl<'t> Refiner<'t> {
         dir: [f64; 2],
         t: f64,
     ) -> Option<u32> {
+        let _ = dir; // the direction is the piece's own; points come from its unit's line
         let pe = self.point(end);
         let mut fraction = 1.0 - f64::EPSILON;
         while fraction > 0.4 {
-            let p = add(pe, scale(dir, t * fraction));
+            let p = self.point_at(piece, end, t * fraction);
             if p != pe && self.strictly_inside(endpoint_tri, p) {
                 return self.insert_steiner(p, endpoint_tri, piece);
             }
             fraction = 1.0 - (1.0 - fraction) * 4.0;
         }
         self.stats.fallback_midpoints += 1;
-        let (pa, pb) = (self.point(piece.a), self.point(piece.b));
-        let p = add(pa, scale(sub(pb, pa), 0.5));
+        let half = 0.5 * distance(self.point(piece.a), self.point(piece.b));
+        let p = self.point_at(piece, piece.a, half);
         self.insert_steiner(p, endpoint_tri, piece)
     }
 
@@ -808,16 +1009,19 @@ impl<'t> Refiner<'t> {
 
     /// Inserts `p` (or reuses the vertex already there) and re-queues the finished edges
     /// the insertion flipped away.
-    /// `None` when `p` falls on an end of `piece`: the piece is then too short to split in
-    /// floating point (its ends are neighbouring floats) and is given up (and counted).
+    ///
+    /// A vertex already at `p` is used when it lies strictly within the piece's stretch
+    /// (the caller then splits the piece there, which is progress). Otherwise, or when `p`
+    /// is an end of the piece, no split is possible: the piece is embedded along a path
+    /// (`embed_by_path`) and `None` tells the caller that it is done with it.
     fn insert_steiner(&mut self, p: [f64; 2], hint: u32, piece: Piece) -> Option<u32> {
         let segment = piece.segment;
         let v = match locate(&self.tri.mesh, hint, p) {
-            Location::OnVertex(w) if w == piece.a || w == piece.b => {
-                self.stats.unsplittable_pieces += 1;
+            Location::OnVertex(w) if w != piece.a && w != piece.b && self.within(piece, w) => w,
+            Location::OnVertex(_) => {
+                self.embed_by_path(piece);
                 return None;
             }
-            Location::OnVertex(w) => w,
             loc => {
                 let v = self.tri.mesh.coords.len() as u32;
                 self.tri.mesh.coords.push(p);
@@ -845,10 +1049,28 @@ impl<'t> Refiner<'t> {
                 self.contested[segment as usize] = true;
                 self.contested[by as usize] = true;
                 self.push(u.min(w), u.max(w), segment);
+                let edge = [u.min(w), u.max(w)];
+                while let Some(k) = self.shared.iter().position(|&(e, _)| e == edge) {
+                    let (_, other) = self.shared.swap_remove(k);
+                    self.push(edge[0], edge[1], other);
+                }
             }
         }
         removed.clear();
         self.tri.inserter.give_back_removed(removed);
+    }
+
+    /// Whether vertex `w` lies strictly between the ends of `piece` along it, and within
+    /// δ of its unit.
+    fn within(&self, piece: Piece, w: u32) -> bool {
+        let (pa, pb, pw) = (self.point(piece.a), self.point(piece.b), self.point(w));
+        let d = sub(pb, pa);
+        let s = dot(sub(pw, pa), d);
+        let [u0, u1] = self.unit_ends[piece.segment as usize];
+        let (p0, p1) = (self.point(u0), self.point(u1));
+        let e = sub(p1, p0);
+        let off = (e[0] * (pw[1] - p0[1]) - e[1] * (pw[0] - p0[0])).abs() / dot(e, e).sqrt();
+        s > 0.0 && s < dot(d, d) && off <= self.chain_tolerance
     }
 
     fn finish_or_push(&mut self, a: u32, b: u32, segment: u32) {
@@ -860,8 +1082,17 @@ impl<'t> Refiner<'t> {
         }
     }
 
+    /// Files edge ab as embedded for unit `segment`. An edge that another unit embedded
+    /// already (paths through a shared cluster) is listed for this unit in `shared` too.
     fn mark(&mut self, a: u32, b: u32, segment: u32) {
-        self.finished.insert_if_absent(a, b, segment);
+        let (u, w) = (a.min(b), a.max(b));
+        match self.finished.get(u, w) {
+            None => self.finished.insert_if_absent(u, w, segment),
+            Some(other) if other != segment && !self.shared.contains(&([u, w], segment)) => {
+                self.shared.push(([u, w], segment))
+            }
+            Some(_) => {}
+        }
     }
 
     fn push(&mut self, a: u32, b: u32, segment: u32) {
@@ -872,188 +1103,6 @@ impl<'t> Refiner<'t> {
 
     fn point(&self, v: u32) -> [f64; 2] {
         self.tri.mesh.point(v)
-    }
-}
-
-/// The *units* of refinement: `segments` split at every vertex lying exactly on them,
-/// each oriented from its lower to its higher vertex id, duplicates (overlapping
-/// collinear segments) kept once, with the segment each came from.
-///
-/// Overlaps must go before refinement: two overlapping segments would each cut the shared
-/// stretch with its own rounded Steiner points, a few ulps off each other's line, and
-/// those points would chase each other without end.
-/// Segments split into units (see `split_units`).
-#[derive(Debug, Clone, Default)]
-pub struct Units {
-    /// [lower id, higher id] of each unit, sorted.
-    pub ends: Vec<[u32; 2]>,
-    /// The segment each unit came from (the lowest, when several gave it).
-    pub owner: Vec<u32>,
-    /// Vertices found lying exactly on segments.
-    pub on_vertices: usize,
-    /// Units dropped because another segment already gave them (overlaps, repeats).
-    pub merged: usize,
-}
-
-impl Units {
-    /// `segments` taken as the units, each oriented from its lower id (the caller
-    /// guarantees that none repeats or overlaps another).
-    pub fn as_given(segments: &[[u32; 2]]) -> Self {
-        Units {
-            ends: segments
-                .iter()
-                .map(|&[a, b]| [a.min(b), a.max(b)])
-                .collect(),
-            owner: (0..segments.len() as u32).collect(),
-            ..Units::default()
-        }
-    }
-}
-
-impl Units {
-    /// Units from (ends, segment) pieces: sorted, and a piece that another segment gave
-    /// already dropped (counted in `merged`).
-    fn from_pieces(mut units: Vec<([u32; 2], u32)>, on_vertices: usize) -> Self {
-        units.sort_unstable();
-        let before = units.len();
-        units.dedup_by_key(|u| u.0);
-        let merged = before - units.len();
-        let (ends, owner) = units.into_iter().unzip();
-        Units {
-            ends,
-            owner,
-            on_vertices,
-            merged,
-        }
-    }
-}
-
-/// The pieces of segment `s` = a–b between consecutive vertices of a, `inner`..., b.
-fn push_pieces(units: &mut Vec<([u32; 2], u32)>, a: u32, inner: &[u32], b: u32, s: u32) {
-    let mut from = a;
-    for &x in inner.iter().chain([b].iter()) {
-        units.push(([from.min(x), from.max(x)], s));
-        from = x;
-    }
-}
-
-pub fn split_units(mesh: &Mesh, segments: &[[u32; 2]]) -> Units {
-    let mut units: Vec<([u32; 2], u32)> = Vec::with_capacity(segments.len());
-    let mut on_vertices = 0;
-    // Walk the segments along the Hilbert curve of their midpoints, not in input order, so
-    // consecutive walks touch nearby memory (mesh ids follow the curve too, see
-    // `conform.rs`). In input order every walk began with cache misses and at 1e6 points
-    // this loop took 40x its time at 1e5; ordered by lower vertex id it still swept the
-    // domain once per BRIO round (noding stage at 1e6, best of 6: 0.136 -> 0.102 s). The
-    // units are sorted below, so the order is invisible in the result.
-    let mids: Vec<[f64; 2]> = segments
-        .iter()
-        .map(|&[a, b]| scale(add(mesh.point(a), mesh.point(b)), 0.5))
-        .collect();
-    let ids: Vec<u32> = (0..segments.len() as u32).collect();
-    let mut by_place: Vec<u64> = hilbert_keys(&mids, &ids)
-        .into_iter()
-        .zip(ids)
-        .map(|(key, s)| (key << 32) | u64::from(s))
-        .collect();
-    drop(mids);
-    by_place.sort_unstable();
-    let by_start = by_place.into_iter().map(|keyed| keyed as u32);
-    for s in by_start {
-        let [a, b] = segments[s as usize];
-        let inner = vertices_on_segment(mesh, a, b);
-        on_vertices += inner.len();
-        push_pieces(&mut units, a, &inner, b, s);
-    }
-    Units::from_pieces(units, on_vertices)
-}
-
-/// `split_units` for segments that neither cross nor touch (noding's pieces when it made
-/// no vertex), before the mesh exists: each split at the vertices of `coords` lying
-/// exactly on it, found in a bucket grid instead of by walking the mesh, so that it can run
-/// beside the triangulation. Same exact test, same units.
-///
-/// Why not leave those vertices to refinement: it finds a vertex on a piece only where
-/// the piece's own line runs exactly through it, and a piece that starts at a cut (a
-/// rounded point) misses by an ulp. Refinement then cut towards the vertex and embedded a
-/// chain that passed it a few ulps away (the property tests found one at UTM coordinates).
-pub fn split_units_by_grid(coords: &[[f64; 2]], segments: &[[u32; 2]]) -> Units {
-    let grid = BucketGrid::new(coords, 0.0);
-    let reach = grid.bucket_size();
-    let mut units: Vec<([u32; 2], u32)> = Vec::with_capacity(segments.len());
-    let mut on_vertices = 0;
-    let mut inner: Vec<u32> = Vec::new();
-    for (s, &[a, b]) in segments.iter().enumerate() {
-        let (pa, pb) = (coords[a as usize], coords[b as usize]);
-        // Collinear points lie between a and b exactly when their coordinate along an axis
-        // on which a and b differ does.
-        let axis = usize::from(pa[0] == pb[0]);
-        let (lo, hi) = (pa[axis].min(pb[axis]), pa[axis].max(pb[axis]));
-        // Windows of half-width `reach` centred at most `reach` apart along the segment
-        // cover every point of it.
-        let steps = (distance(pa, pb) / reach).ceil().max(1.0) as usize;
-        inner.clear();
-        for k in 0..=steps {
-            let x = add(pa, scale(sub(pb, pa), k as f64 / steps as f64));
-            grid.for_each_near(x, reach, |v| {
-                let p = coords[v as usize];
-                if p[axis] > lo && p[axis] < hi && orient2d(pa, pb, p) == 0.0 {
-                    inner.push(v);
-                }
-            });
-        }
-        inner.sort_unstable();
-        inner.dedup();
-        on_vertices += inner.len();
-        let from_a = |v: u32| (coords[v as usize][axis] - pa[axis]).abs();
-        inner.sort_by(|&x, &y| from_a(x).total_cmp(&from_a(y)));
-        push_pieces(&mut units, a, &inner, b, s as u32);
-    }
-    Units::from_pieces(units, on_vertices)
-}
-
-/// Vertices lying exactly on the open segment a–b, in order from a, found by walking the
-/// triangles it crosses. Orientation is always taken against the segment's own line, so
-/// the test is exact.
-fn vertices_on_segment(mesh: &Mesh, a: u32, b: u32) -> Vec<u32> {
-    let (pa, pb) = (mesh.point(a), mesh.point(b));
-    let mut found = Vec::new();
-    let mut from = a;
-    loop {
-        let t = match start_of(mesh, from, b) {
-            Start::Edge => return found,
-            Start::Through(x) => {
-                found.push(x);
-                from = x;
-                continue;
-            }
-            Start::Crossing(t) => t,
-        };
-        // The crossed edge x→y of (from, x, y) has x right of a→b and y left of it.
-        let mut crossed = mesh
-            .outgoing(from)
-            .find(|&e| e / 3 == t)
-            .map(next_halfedge)
-            .unwrap();
-        loop {
-            let f = mesh.twin(crossed);
-            let z = mesh.origin(crate::mesh::prev_halfedge(f));
-            if z == b {
-                return found;
-            }
-            let side = orient2d(pa, pb, mesh.point(z));
-            if side == 0.0 {
-                found.push(z);
-                from = z;
-                break;
-            }
-            // Left: leave through x→z; right: through z→y (keeps x right, y left).
-            crossed = if side > 0.0 {
-                next_halfedge(f)
-            } else {
-                crate::mesh::prev_halfedge(f)
-            };
-        }
     }
 }
 
@@ -1278,6 +1327,12 @@ fn coarsest_dyadic_in(lo: f64, hi: f64, grid: f64) -> Option<f64> {
 /// (8 rays at 1°, 0.1°, 0.01°: 24, 16, 16 points for every share from 1/16 to 1e-6).
 const FAN_SNAP_SHARE: f64 = 0.0009765625;
 
+/// Cuts stay this share of ρ from a piece's ends (`Refiner::point_at`).
+const CUT_MARGIN: f64 = 1.0 / 16.0;
+
+/// Vertices `Refiner::path_near_unit` may reach before it gives up.
+const PATH_SEARCH_LIMIT: usize = 4096;
+
 /// Least share of the endpoint circle's reach a snapped cut keeps.
 const PROGRESS_SHARE: f64 = 0.25;
 
@@ -1445,39 +1500,6 @@ fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
 #[cfg(test)]
 mod test {
     use super::*;
-    use proptest::prelude::*;
-
-    proptest! {
-        /// The grid finds exactly the vertices the mesh walk finds: lattice points (many on
-        /// each segment) at small and at UTM coordinates, any segments.
-        #[test]
-        fn split_units_by_grid_is_split_units(
-            cells in proptest::collection::btree_set((0i32..9, 0i32..9), 4..40),
-            picks in proptest::collection::vec((0usize..64, 0usize..64), 1..12),
-            utm in any::<bool>(),
-        ) {
-            let (offset, step) = if utm { ([500_000.0, 5_000_000.0], 0.01) } else { ([0.0, 0.0], 1.0) };
-            let coords: Vec<[f64; 2]> = cells
-                .iter()
-                .map(|&(x, y)| [offset[0] + f64::from(x) * step, offset[1] + f64::from(y) * step])
-                .collect();
-            let segments: Vec<[u32; 2]> = picks
-                .iter()
-                .map(|&(a, b)| [(a % coords.len()) as u32, (b % coords.len()) as u32])
-                .filter(|s| s[0] != s[1])
-                .collect();
-            let ids: Vec<u32> = (0..coords.len() as u32).collect();
-            let Ok(tri) = Triangulation::new(coords.clone(), &ids) else {
-                return Ok(()); // all collinear
-            };
-            let walked = split_units(&tri.mesh, &segments);
-            let gridded = split_units_by_grid(&coords, &segments);
-            prop_assert_eq!(&gridded.ends, &walked.ends);
-            prop_assert_eq!(&gridded.owner, &walked.owner);
-            prop_assert_eq!(gridded.on_vertices, walked.on_vertices);
-            prop_assert_eq!(gridded.merged, walked.merged);
-        }
-    }
 
     #[test]
     fn small_angle_apexes_are_the_vertices_with_a_narrow_gap() {

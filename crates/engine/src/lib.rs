@@ -3,9 +3,11 @@
 //! Pure Rust, no Python, no GDAL: every function here is a function of plain arrays.
 //! See `ARCHITECTURE.md` at the repository root for how the modules depend on each other.
 pub mod buckets;
+pub mod budget;
 pub mod cluster;
 pub mod conform;
 pub mod contour;
+pub mod control;
 pub mod error;
 pub mod etcm;
 pub mod finished;
@@ -17,6 +19,7 @@ pub mod interp;
 pub mod mesh;
 pub mod noding;
 pub mod order;
+pub mod precision;
 pub mod predicates;
 pub mod quality;
 pub mod regions;
@@ -25,6 +28,9 @@ mod test_meshes;
 pub mod triangulate;
 pub mod validate;
 
-pub use conform::{conforming_delaunay, delaunay, Conformed, Options, Stats, Timings};
+pub use conform::{
+    conforming_delaunay, conforming_delaunay_with, delaunay, Conformed, Options, Stats, Timings,
+};
+pub use control::{Control, Stop};
 pub use error::Error;
 pub use etcm::Method;

@@ -1,5 +1,6 @@
 //! Delaunay triangulation of a point set by incremental insertion in BRIO order.
 
+use crate::control::{Control, Poll};
 use crate::error::Error;
 use crate::insert::{locate, Inserter};
 use crate::mesh::{Mesh, EMPTY, GHOST};
@@ -18,7 +19,7 @@ impl Triangulation {
     /// Points not listed stay in `coords` but out of the mesh.
     pub fn new(coords: Vec<[f64; 2]>, ids: &[u32]) -> Result<Self, Error> {
         let order = brio_order(&coords, ids);
-        Self::build(coords, &order)
+        Self::build(coords, &order, &Control::none())
     }
 
     /// Triangulates all of `coords` (pairwise distinct), inserting them in the order given.
@@ -27,15 +28,15 @@ impl Triangulation {
     /// stores them in BRIO order): vertex ids then follow the Hilbert curve, so the
     /// coordinates a walk or a flip reads sit next to each other in memory, and so do the
     /// neighbours that refinement's rotations visit.
-    pub fn in_given_order(coords: Vec<[f64; 2]>) -> Result<Self, Error> {
+    pub fn in_given_order(coords: Vec<[f64; 2]>, control: &Control) -> Result<Self, Error> {
         let order: Vec<u32> = (0..coords.len() as u32).collect();
-        Self::build(coords, &order)
+        Self::build(coords, &order, control)
     }
 
     /// Room is made for as many vertices as `coords` has capacity: callers that will add
     /// points (refinement) reserve it there, so that the mesh arrays never move while
     /// they grow. A move of a block on huge pages splits them back into small ones.
-    fn build(coords: Vec<[f64; 2]>, order: &[u32]) -> Result<Self, Error> {
+    fn build(coords: Vec<[f64; 2]>, order: &[u32], control: &Control) -> Result<Self, Error> {
         let mut mesh = Mesh::with_capacity(coords.capacity());
         mesh.vertex_edge.resize(coords.len(), EMPTY);
         mesh.coords = coords;
@@ -46,9 +47,11 @@ impl Triangulation {
             mesh,
             inserter: Inserter::default(),
         };
+        let mut poll = Poll::default();
         for &v in order {
             if !seed.contains(&v) {
                 tri.insert_vertex(v);
+                poll.tick(control)?;
             }
         }
         tri.mesh.rebuild_vertex_edges();

@@ -3,10 +3,14 @@
 //! Everything that is a yes/no geometric question (orientation, empty circumcircle, convex
 //! boundary turn) is answered with the exact predicates, so a report of zero problems means
 //! the mesh really is a counter-clockwise, Delaunay, convex-boundary triangulated disk. The
-//! only tolerance is in segment coverage: Steiner and crossing vertices are rounded to `f64`
-//! and therefore sit a few ulps off the segment they split.
+//! only tolerance is in segment coverage, the engine's definition of an embedded segment
+//! (`precision.rs`): a chain of constraint edges from one end to the other through every
+//! input point lying exactly on the segment, every chain vertex within δ of it (Steiner
+//! and crossing vertices are rounded to `f64`, and noding snaps vertices within ρ).
 
+use crate::buckets::BucketGrid;
 use crate::hash::{fast_map_with_capacity, FastMap};
+use crate::precision::Precision;
 use crate::predicates::{incircle, orient2d};
 
 /// At most this many problem descriptions are kept in the report.
@@ -91,6 +95,7 @@ pub fn validate(
     check_segment_coverage(
         vertices,
         constraint_edges,
+        n_input,
         segments,
         duplicate_of,
         &mut report,
@@ -429,13 +434,9 @@ struct SegmentProbe {
 }
 
 impl SegmentProbe {
-    fn new(p: [f64; 2], q: [f64; 2]) -> Self {
+    fn new(p: [f64; 2], q: [f64; 2], tolerance: f64) -> Self {
         let d = [q[0] - p[0], q[1] - p[1]];
         let len2 = d[0] * d[0] + d[1] * d[1];
-        // Rounded vertices are a few ulps of the coordinates off the line; the relative term
-        // absorbs the error of the distance computation itself.
-        let magnitude = p.iter().chain(&q).fold(0.0f64, |m, c| m.max(c.abs()));
-        let tolerance = 1e-9 * len2.sqrt() + 8.0 * f64::EPSILON * magnitude;
         SegmentProbe {
             p,
             d,
@@ -449,58 +450,64 @@ impl SegmentProbe {
         self.tolerance / self.len2.sqrt()
     }
 
-    /// `(t, distance)` of `w` when it lies on the open segment within the tolerance.
-    /// Computed relative to `p` so that UTM-sized coordinates keep their precision.
-    fn place(&self, w: [f64; 2]) -> Option<(f64, f64)> {
+    /// `(t, distance)` of `w` from the segment's line: t = 0 at p, 1 at q. Computed
+    /// relative to `p` so that UTM-sized coordinates keep their precision.
+    fn place(&self, w: [f64; 2]) -> (f64, f64) {
         let r = [w[0] - self.p[0], w[1] - self.p[1]];
         let t = (r[0] * self.d[0] + r[1] * self.d[1]) / self.len2;
         let distance = (r[0] * self.d[1] - r[1] * self.d[0]).abs() / self.len2.sqrt();
-        (t > 0.0 && t < 1.0 && distance <= self.tolerance).then_some((t, distance))
+        (t, distance)
     }
 }
 
 /// Reusable buffers of the coverage search (no allocation per segment).
 struct CoverageSearch {
     visited_by: Vec<u32>,
+    stamp: u32,
     stack: Vec<(u32, f64)>,
     candidates: Vec<(f64, u32, f64)>,
 }
 
 impl CoverageSearch {
-    /// Is there a path `i -> j` of constraint edges whose vertices lie on the segment and
-    /// advance along it (up to the tolerance)? Reachability from a vertex only depends on the vertex (its
-    /// own parameter), so each vertex is expanded once per segment and the search is linear.
-    /// Neighbours closest to the line go first, so fans of nearly parallel segments sharing an
-    /// apex find their own chain straight away.
+    /// Is there a path `from -> to` of constraint edges whose vertices lie within the
+    /// probe's tolerance of its segment, within the stretch from `t_from` to `t_to` of it
+    /// (up to the tolerance), and advance along it (up to the tolerance)? Reachability
+    /// from a vertex only depends on the vertex, so each is expanded once per search and
+    /// the search is linear. Neighbours closest to the line go first, so fans of nearly
+    /// parallel segments sharing an apex find their own chain straight away.
     fn covers(
         &mut self,
         graph: &ConstraintGraph,
         vertices: &[[f64; 2]],
-        i: u32,
-        j: u32,
-        stamp: u32,
+        probe: &SegmentProbe,
+        (from, t_from): (u32, f64),
+        (to, t_to): (u32, f64),
     ) -> bool {
-        let probe = SegmentProbe::new(vtx(vertices, i), vtx(vertices, j));
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.visited_by.fill(NONE);
+            self.stamp = 1;
+        }
+        let stamp = self.stamp;
+        let slack = probe.slack();
+        let (lo, hi) = (t_from - slack, t_to + slack);
         self.stack.clear();
-        self.stack.push((i, 0.0));
-        self.visited_by[i as usize] = stamp;
+        self.stack.push((from, t_from));
+        self.visited_by[from as usize] = stamp;
         while let Some((u, tu)) = self.stack.pop() {
             self.candidates.clear();
             for &w in graph.of(u) {
-                if w == j {
+                if w == to {
                     return true;
                 }
                 if self.visited_by[w as usize] == stamp {
                     continue;
                 }
-                // Rounded Steiner points a few ulps apart (a runaway between close
-                // segments makes such pieces) may step back by up to the tolerance; the
-                // visited stamps still keep the search finite.
-                match probe.place(vtx(vertices, w)) {
-                    Some((tw, distance)) if tw > tu - probe.slack() => {
-                        self.candidates.push((distance, w, tw))
-                    }
-                    _ => {}
+                // Rounded Steiner points a few ulps apart may step back by up to the
+                // tolerance; the visited stamps still keep the search finite.
+                let (tw, distance) = probe.place(vtx(vertices, w));
+                if distance <= probe.tolerance && tw >= lo && tw <= hi && tw > tu - slack {
+                    self.candidates.push((distance, w, tw));
                 }
             }
             // Farthest first onto the stack, so the closest is expanded next.
@@ -515,29 +522,99 @@ impl CoverageSearch {
     }
 }
 
+/// Is `x`, known to lie exactly on the line `pq`, strictly between `p` and `q`? Exact: it
+/// only compares coordinates along an axis on which `p` and `q` differ.
+fn strictly_between(p: [f64; 2], q: [f64; 2], x: [f64; 2]) -> bool {
+    let k = usize::from((q[1] - p[1]).abs() > (q[0] - p[0]).abs());
+    (p[k] < x[k] && x[k] < q[k]) || (q[k] < x[k] && x[k] < p[k])
+}
+
+/// The kept input points lying exactly on the open segment p–q (exact orientation), in
+/// order from p, found in a bucket grid of the kept input points.
+fn points_exactly_on(
+    vertices: &[[f64; 2]],
+    grid: &BucketGrid,
+    kept: &[u32],
+    (i, j): (u32, u32),
+    found: &mut Vec<(f64, u32)>,
+) {
+    found.clear();
+    let (p, q) = (vtx(vertices, i), vtx(vertices, j));
+    let k = usize::from((q[1] - p[1]).abs() > (q[0] - p[0]).abs());
+    let sign = if q[k] > p[k] { 1.0 } else { -1.0 };
+    grid.for_each_near_segment(p, q, 0.0, |g| {
+        let w = kept[g as usize];
+        let pw = vtx(vertices, w);
+        if w != i && w != j && orient2d(p, q, pw) == 0.0 && strictly_between(p, q, pw) {
+            found.push((sign * pw[k], w));
+        }
+    });
+    found.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+    found.dedup_by_key(|x| x.1);
+}
+
+/// Each input segment must be a chain of constraint edges from one end to the other
+/// through every kept input point lying exactly on it (in order), every vertex of the
+/// chain within δ (`precision.rs`, from the input points) of the segment.
 fn check_segment_coverage(
     vertices: &[[f64; 2]],
     constraint_edges: &[[u32; 2]],
+    n_input: usize,
     segments: &[[u32; 2]],
     duplicate_of: &[u32],
     report: &mut ValidationReport,
 ) {
     let n = vertices.len();
     let graph = ConstraintGraph::build(n, constraint_edges);
+    let tolerance = Precision::of(&vertices[..n_input.min(n)]).chain_tolerance();
+    let kept: Vec<u32> = (0..n_input.min(n) as u32)
+        .filter(|&i| kept_point(duplicate_of, i) == i)
+        .collect();
+    let kept_coords: Vec<[f64; 2]> = kept.iter().map(|&i| vtx(vertices, i)).collect();
+    let grid = BucketGrid::new(&kept_coords, 0.0);
+    drop(kept_coords);
     let mut search = CoverageSearch {
         visited_by: vec![NONE; n],
+        stamp: 0,
         stack: Vec::new(),
         candidates: Vec::new(),
     };
+    let mut on: Vec<(f64, u32)> = Vec::new();
     for (k, &[a, b]) in segments.iter().enumerate() {
         let (i, j) = (kept_point(duplicate_of, a), kept_point(duplicate_of, b));
         if i == j {
             continue; // zero length once duplicates are merged: nothing to cover
         }
         let in_range = (i as usize) < n && (j as usize) < n;
-        if !in_range || !search.covers(&graph, vertices, i, j, k as u32) {
+        if !in_range {
             report.uncovered_segments += 1;
-            report.note(|| format!("input segment {k} ({a}, {b}) is not covered by a chain of constraint edges from {i} to {j}"));
+            report.note(|| {
+                format!("input segment {k} ({a}, {b}) refers to a vertex outside the mesh")
+            });
+            continue;
+        }
+        points_exactly_on(vertices, &grid, &kept, (i, j), &mut on);
+        let probe = SegmentProbe::new(vtx(vertices, i), vtx(vertices, j), tolerance);
+        let mut stops: Vec<(u32, f64)> = Vec::with_capacity(on.len() + 2);
+        stops.push((i, 0.0));
+        stops.extend(
+            on.iter()
+                .map(|&(_, w)| (w, probe.place(vtx(vertices, w)).0)),
+        );
+        stops.push((j, 1.0));
+        let broken = stops
+            .windows(2)
+            .find(|pair| !search.covers(&graph, vertices, &probe, pair[0], pair[1]));
+        if let Some(pair) = broken {
+            report.uncovered_segments += 1;
+            let (from, to) = (pair[0].0, pair[1].0);
+            report.note(|| {
+                if on.is_empty() {
+                    format!("input segment {k} ({a}, {b}) is not covered by a chain of constraint edges from {i} to {j}")
+                } else {
+                    format!("input segment {k} ({a}, {b}) is not covered by a chain of constraint edges from {i} to {j} through the {} input points lying exactly on it (broken between {from} and {to})", on.len())
+                }
+            });
         }
     }
 }
@@ -647,12 +724,65 @@ mod test {
         let a = [o[0], o[1]];
         let b = [o[0] + 2.0 * 0.001 + 1e-9, o[1] + 0.3 * 0.001];
         let m = [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+        let tolerance = Precision::of(&[a, b]).chain_tolerance();
         // Next float up in y: one ulp off the line, as a rounded Steiner point would be.
         let off = [m[0], f64::from_bits(m[1].to_bits() + 1)];
-        let probe = SegmentProbe::new(a, b);
-        assert!(probe.place(off).is_some());
-        let far = [m[0], m[1] + 1e-6];
-        assert!(probe.place(far).is_none(), "a micrometre is not rounding");
+        let probe = SegmentProbe::new(a, b, tolerance);
+        assert!(probe.place(off).1 <= tolerance);
+        let far = [m[0], m[1] + 1e-4];
+        assert!(
+            probe.place(far).1 > tolerance,
+            "a tenth of a millimetre is not rounding"
+        );
+    }
+
+    /// Segment 0-1 along the x axis with input point 2 exactly on it and input point 3 a
+    /// picometre below it, triangulated with both.
+    fn two_points_on_and_near_a_segment() -> (Vec<[f64; 2]>, Vec<[u32; 3]>) {
+        let v = vec![
+            [0.0, 0.0],
+            [2.0, 0.0],
+            [1.0, 0.0],
+            [1.0, -1e-12],
+            [1.0, 1.0],
+            [1.0, -1.0],
+        ];
+        let t = vec![
+            [0, 2, 4],
+            [2, 1, 4],
+            [0, 3, 2],
+            [3, 1, 2],
+            [0, 5, 3],
+            [5, 1, 3],
+        ];
+        (v, t)
+    }
+
+    #[test]
+    fn a_chain_must_pass_through_every_input_point_exactly_on_its_segment() {
+        let (v, t) = two_points_on_and_near_a_segment();
+        // Through 2 (exactly on): embedded.
+        let through = check(&v, &t, &[[0, 2], [1, 2]], &[[0, 1]]);
+        assert!(through.is_valid(), "{through:?}");
+        // Through 3 (within δ, but not exactly on) only: 2 is skipped, not embedded.
+        let around = check(&v, &t, &[[0, 3], [1, 3]], &[[0, 1]]);
+        assert_eq!(around.uncovered_segments, 1, "{around:?}");
+        assert!(around.problems[0].contains("through the 1 input points lying exactly on it"));
+        // Through 3 and then 2 is fine: 3 is within δ and 2 is on the chain.
+        let both = check(&v, &t, &[[0, 3], [2, 3], [1, 2]], &[[0, 1]]);
+        assert!(both.is_valid(), "{both:?}");
+    }
+
+    #[test]
+    fn chain_vertices_within_rounding_of_an_end_count() {
+        // A chain that reaches the end through a vertex one ulp beyond it (t rounds to 1)
+        // is a chain within δ: the end's neighbourhood is part of the closed segment.
+        let end = [2.0, 0.0];
+        let beyond = [f64::from_bits(2.0f64.to_bits() + 1), 0.0];
+        let v = vec![[0.0, 0.0], end, beyond, [1.0, 1.0], [1.0, -1.0]];
+        let probe = SegmentProbe::new(v[0], v[1], Precision::of(&v).chain_tolerance());
+        let (t, distance) = probe.place(beyond);
+        assert!(t > 1.0 && t <= 1.0 + probe.slack() && distance == 0.0);
     }
 
     #[test]
@@ -672,7 +802,7 @@ mod test {
 
     #[test]
     fn constraint_edge_must_be_a_mesh_edge() {
-        let (v, t) = diamond_with_centre([1.0, 0.0]);
+        let (v, t) = diamond_with_centre([1.0, 1e-3]);
         let r = check(&v, &t, &[[0, 1]], &[[0, 1]]);
         assert_eq!(r.constraint_edges_not_in_mesh, 1);
         assert_eq!(
@@ -701,16 +831,23 @@ mod test {
         let graph = ConstraintGraph::build(v.len(), &constraints);
         let mut search = CoverageSearch {
             visited_by: vec![NONE; v.len()],
+            stamp: 0,
             stack: Vec::new(),
             candidates: Vec::new(),
         };
-        for (k, &[i, j]) in segments.iter().enumerate() {
-            assert!(search.covers(&graph, &v, i, j, k as u32), "segment {k}");
+        let tolerance = Precision::of(&v).chain_tolerance();
+        let probe_of = |i: u32, j: u32| SegmentProbe::new(v[i as usize], v[j as usize], tolerance);
+        for &[i, j] in &segments {
+            let probe = probe_of(i, j);
+            assert!(
+                search.covers(&graph, &v, &probe, (i, 0.0), (j, 1.0)),
+                "segment {i}-{j}"
+            );
         }
         // A chain hopping from ray 0 (midpoint 1) to the end of ray 1 (vertex 4) is rejected:
         // at 500 m, 0.01 degree is 8.7 cm off the line.
         let hop = ConstraintGraph::build(v.len(), &[[0, 1], [1, 4]]);
-        assert!(!search.covers(&hop, &v, 0, 4, 99));
+        assert!(!search.covers(&hop, &v, &probe_of(0, 4), (0, 0.0), (4, 1.0)));
     }
 
     #[test]

@@ -9,18 +9,76 @@ static ALLOCATOR: large_blocks::LargeBlockAlloc = large_blocks::LargeBlockAlloc;
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyTimeoutError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::sync::Mutex;
+use std::time::Duration;
 use tin_engine::grid::GridSpec;
 use tin_engine::interp::Outside;
-use tin_engine::{Conformed, Method, Options};
+use tin_engine::{Conformed, Control, Error, Method, Options};
 
-struct EngineError(tin_engine::Error);
+struct EngineError(Error);
 
+/// Bad input is a `ValueError`; an input the engine could not embed a `RuntimeError`
+/// whose text starts with "not conforming: " (`tin_refine.ConformityError` on the Python
+/// side); a time limit a `TimeoutError`.
 impl From<EngineError> for PyErr {
     fn from(err: EngineError) -> PyErr {
-        PyValueError::new_err(err.0.to_string())
+        let text = err.0.to_string();
+        match err.0 {
+            Error::NotConforming { .. } | Error::NodingUnresolved { .. } => {
+                PyRuntimeError::new_err(format!("not conforming: {text}"))
+            }
+            Error::TimedOut { .. } => PyTimeoutError::new_err(text),
+            Error::Cancelled => PyKeyboardInterrupt::new_err(text),
+            _ => PyValueError::new_err(text),
+        }
+    }
+}
+
+/// Runs `job` with the GIL released, handing it a `Control` that stops it within a few
+/// milliseconds of work when the interpreter has a signal to handle (Ctrl-C, or a
+/// handler the caller installed) or `timeout` seconds have passed. The exception the
+/// signal handler raised (KeyboardInterrupt, SystemExit, ...) is the call's error.
+///
+/// Signals are only handled on the main thread; elsewhere (a QGIS worker) the check
+/// costs nothing and never stops the call.
+fn interruptible<T: Send>(
+    py: Python<'_>,
+    timeout: Option<f64>,
+    job: impl FnOnce(&Control) -> Result<T, Error> + Send,
+) -> PyResult<T> {
+    let limit = match timeout {
+        None => None,
+        Some(t) if t.is_finite() && t >= 0.0 => Some(Duration::from_secs_f64(t)),
+        Some(t) => {
+            return Err(PyValueError::new_err(format!(
+                "timeout must be finite and >= 0, got {t}"
+            )))
+        }
+    };
+    let raised: Mutex<Option<PyErr>> = Mutex::new(None);
+    let result = py.detach(|| {
+        let cancel = || {
+            Python::attach(|py| match py.check_signals() {
+                Ok(()) => false,
+                Err(err) => {
+                    *raised.lock().unwrap_or_else(|e| e.into_inner()) = Some(err);
+                    true
+                }
+            })
+        };
+        let control = Control::none().with_timeout(limit).with_cancel(&cancel);
+        job(&control)
+    });
+    match result {
+        Ok(value) => Ok(value),
+        Err(Error::Cancelled) => {
+            let raised = raised.into_inner().unwrap_or_else(|e| e.into_inner());
+            Err(raised.unwrap_or_else(|| EngineError(Error::Cancelled).into()))
+        }
+        Err(err) => Err(EngineError(err).into()),
     }
 }
 
@@ -103,6 +161,7 @@ fn conformed_to_dict<'py>(py: Python<'py>, mut out: Conformed) -> PyResult<Bound
                 b.piece.a,
                 b.piece.b,
                 b.pieces_left,
+                b.work,
             ),
         )?;
     }
@@ -115,10 +174,10 @@ fn stats_to_dict<'py>(py: Python<'py>, out: &Conformed) -> PyResult<Bound<'py, P
     let d = PyDict::new(py);
     d.set_item("duplicates_merged", s.duplicates_merged)?;
     d.set_item("crossings_noded", s.crossings_noded)?;
-    d.set_item("noding_unresolved", s.noding_unresolved)?;
     d.set_item("zero_length_dropped", s.zero_length_dropped)?;
     d.set_item("duplicate_segments_dropped", s.duplicate_segments_dropped)?;
     d.set_item("flips", s.flips)?;
+    d.set_item("steiner_budget", s.steiner_budget)?;
     d.set_item("steiner_points", r.steiner_points)?;
     d.set_item("pieces_processed", r.pieces_processed)?;
     d.set_item("segments_requeued", r.segments_requeued)?;
@@ -126,27 +185,33 @@ fn stats_to_dict<'py>(py: Python<'py>, out: &Conformed) -> PyResult<Bound<'py, P
     d.set_item("overlap_cuts", r.overlap_cuts)?;
     d.set_item("guarantee_misses", r.guarantee_misses)?;
     d.set_item("fallback_midpoints", r.fallback_midpoints)?;
-    d.set_item("unsplittable_pieces", r.unsplittable_pieces)?;
+    d.set_item("embedded_by_path", r.embedded_by_path)?;
+    d.set_item("unembedded_pieces", r.unembedded_pieces)?;
     let t = &s.timings;
     let timings = PyDict::new(py);
     timings.set_item("check_and_merge", t.check_and_merge)?;
     timings.set_item("noding", t.noding)?;
     timings.set_item("delaunay", t.delaunay)?;
     timings.set_item("refine", t.refine)?;
+    timings.set_item("check", t.check)?;
     timings.set_item("output", t.output)?;
     d.set_item("timings", timings)?;
     Ok(d)
 }
 
-/// conforming_delaunay(points, segments, method, max_steiner) -> dict
+/// conforming_delaunay(points, segments, method, max_steiner, timeout) -> dict
+///
+/// Interrupted within a few milliseconds by a signal (see `interruptible`); `timeout` in
+/// seconds raises TimeoutError.
 #[pyfunction]
-#[pyo3(signature = (points, segments, method="etcm", max_steiner=None))]
+#[pyo3(signature = (points, segments, method="etcm", max_steiner=None, timeout=None))]
 fn conforming_delaunay<'py>(
     py: Python<'py>,
     points: PyReadonlyArray2<'py, f64>,
     segments: PyReadonlyArray2<'py, i64>,
     method: &str,
     max_steiner: Option<usize>,
+    timeout: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     // Borrow the numpy buffers as rows: a million points would otherwise be copied once
     // more just to cross the boundary.
@@ -156,9 +221,9 @@ fn conforming_delaunay<'py>(
         method: parse_method(method)?,
         max_steiner,
     };
-    let out = py
-        .detach(|| tin_engine::conforming_delaunay(pts, segs, &options))
-        .map_err(EngineError)?;
+    let out = interruptible(py, timeout, |control| {
+        tin_engine::conforming_delaunay_with(pts, segs, &options, control)
+    })?;
     conformed_to_dict(py, out)
 }
 
