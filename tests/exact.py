@@ -29,15 +29,16 @@ What :func:`check_mesh` verifies
 * Euler: V - E + T == 1;
 * constraints: every constraint edge is a mesh edge, listed once; every input segment
   (endpoints mapped through ``duplicate_of``; zero-length ones skipped) is a chain of
-  constraint edges from one endpoint to the other whose vertices lie on the segment within
-  a few ulps (of the coordinates and of the segment's length) and strictly advance along it; every kept input point lying exactly on the
-  open segment is a vertex of that chain; every constraint edge lies on some chain; every
-  added vertex (index >= N) is an interior vertex of some chain.
+  constraint edges from one endpoint to the other through every kept input point lying
+  exactly on the open segment, in order, every chain vertex within the engine's chain
+  tolerance of the closed segment and no step going back along it by more than that
+  (the definition of ``precision.rs``, restated in :func:`chain_tolerance`); every
+  constraint edge lies on some chain; every added vertex (index >= N) is an interior
+  vertex of some chain.
 """
 
 from __future__ import annotations
 
-import bisect
 import math
 from collections import defaultdict
 from collections.abc import Sequence
@@ -165,6 +166,18 @@ def intersection_point(
 
 def ulp(x: float) -> float:
     return math.ulp(abs(float(x)))
+
+
+def chain_tolerance(points: ArrayLike) -> Fraction:
+    """The engine's chain tolerance for these input points, exactly: 2^-40 M, with M the
+    smallest power of two at or above the largest coordinate magnitude (at least 2^-150).
+    Written from the definition in ``crates/engine/src/precision.rs``, not from its code."""
+    pts = np.asarray(points, dtype=np.float64)
+    largest = float(np.abs(pts).max()) if pts.size else 0.0
+    m = Fraction(2) ** -150
+    while m < largest:
+        m *= 2
+    return m / 2**40
 
 
 def close_in_ulps(
@@ -330,7 +343,7 @@ def check_mesh(
     constraint_edges: ArrayLike | None = None,
     duplicate_of: ArrayLike | None = None,
     *,
-    ulps: float = 8.0,
+    tolerance: Fraction | None = None,
     filtered: bool | None = None,
 ) -> ExactReport:
     """Check a triangulation exactly; see the module docstring for the list of checks.
@@ -569,6 +582,7 @@ def check_mesh(
     interior_vertices: set[int] = set()
     kept_idx = np.flatnonzero(kept).astype(np.int64)
     x, y = ex.x, ex.y
+    delta = chain_tolerance(P) if tolerance is None else Fraction(tolerance)
     for s, (s0, s1) in enumerate(S.tolist()):
         if not (0 <= s0 < N and 0 <= s1 < N):
             pr.add("segment", f"segment {s} has an index outside [0, {N})")
@@ -578,142 +592,127 @@ def check_mesh(
         if x[p] == x[q] and y[p] == y[q]:
             rep.chains.append(None)  # zero length: dropped by design
             continue
-        dx, dy = x[q] - x[p], y[q] - y[p]
-        len2 = dx * dx + dy * dy
-        # Kept input points exactly on the open segment must be vertices of its chain. The
-        # search is held to them: along a segment nearly collinear with another, the other's
-        # chain can run within tolerance of this one and offer a path past them, while this
-        # segment's own chain through them is there too.
-        on_seg = _input_points_on_segment(ex, kept_idx, p, q, dx, dy, len2)
-        chain, stuck_at, depth = _find_chain(ex, adj, p, q, dx, dy, len2, ulps, on_seg)
-        if chain is None and on_seg:
-            chain, stuck_at, depth = _find_chain(ex, adj, p, q, dx, dy, len2, ulps)
-        if chain is None:
-            pr.add(
-                "uncovered_segment",
-                f"segment {s} ({s0}, {s1}): no chain of constraint edges along it; the "
-                f"deepest one stops at vertex {stuck_at} after {depth} sub-edges",
-            )
-            rep.chains.append(None)
-            continue
+        seg = _Segment(ex, p, q, delta)
+        # Kept input points exactly on the open segment must be vertices of its chain, in
+        # order: the chain is searched stop to stop between them.
+        on_seg = _input_points_on_segment(ex, kept_idx, p, q, seg.dx, seg.dy, seg.len2)
+        stops = [p] + sorted(on_seg, key=seg.t) + [q]
+        chain: list[int] | None = [p]
+        for a, b in zip(stops, stops[1:]):
+            part = _find_chain(seg, adj, a, b)
+            if part is None:
+                pr.add(
+                    "uncovered_segment",
+                    f"segment {s} ({s0}, {s1}): no chain of constraint edges along it from "
+                    f"{a} to {b}"
+                    + (f" (through the {len(on_seg)} input points exactly on it)" if on_seg else ""),
+                )
+                chain = None
+                break
+            chain.extend(part[1:])
         rep.chains.append(chain)
+        if chain is None:
+            continue
         for k in range(len(chain) - 1):
             u, w = chain[k], chain[k + 1]
             on_chain.add((min(u, w), max(u, w)))
         interior_vertices.update(chain[1:-1])
-        skipped = sorted(set(on_seg) - set(chain))
-        if skipped:
-            pr.add(
-                "vertex_skipped",
-                f"segment {s} ({s0}, {s1}) passes exactly through input points "
-                f"{skipped[:10]} but its chain does not",
-            )
     # Edges and added vertices off the chains found above may still lie along a segment
-    # (two chains a few ulps apart along nearly-overlapping segments): decide geometrically.
-    seg_geo = []
+    # (two chains side by side along nearly-overlapping segments): decide geometrically.
+    segs = []
     for s0, s1 in S.tolist():
         if 0 <= s0 < N and 0 <= s1 < N:
             p, q = int(dup[s0]), int(dup[s1])
-            dx, dy = x[q] - x[p], y[q] - y[p]
-            if dx or dy:
-                seg_geo.append((p, q, dx, dy, dx * dx + dy * dy))
-
-    def along(w: int, p: int, q: int, dx: int, dy: int, len2: int, open_: bool) -> int | None:
-        """Parameter of w along pq if w lies on the segment (within ulps), else None."""
-        t = (x[w] - x[p]) * dx + (y[w] - y[p]) * dy
-        if t < 0 or t > len2 or (open_ and (t == 0 or t == len2)):
-            return None
-        if w in (p, q) or _near_line(ex, p, q, w, len2, ex.den, ulps):
-            return t
-        return None
-
+            if x[p] != x[q] or y[p] != y[q]:
+                segs.append(_Segment(ex, p, q, delta))
     for e in sorted(cset - on_chain):
         u, w = e
-        if not any(
-            (tu := along(u, *g, False)) is not None
-            and (tw := along(w, *g, False)) is not None
-            and tu != tw
-            for g in seg_geo
-        ):
+        if not any(g.near(u) and g.near(w) for g in segs):
             pr.add("stray_constraint", f"constraint edge {e} lies on no input segment")
     endpoints = set(adj)
     for k in range(N, K):
         if k in interior_vertices:
             continue
-        if k not in endpoints or not any(along(k, *g, True) is not None for g in seg_geo):
+        if k not in endpoints or not any(g.near(k) for g in segs):
             pr.add("stray_vertex", f"added vertex {k} {V[k].tolist()} lies on no input segment")
     return rep
 
 
-def _find_chain(
-    ex: ExactCoords,
-    adj: dict[int, list[int]],
-    p: int,
-    q: int,
-    dx: int,
-    dy: int,
-    len2: int,
-    ulps: float,
-    required: Sequence[int] = (),
-) -> tuple[list[int] | None, int, int]:
-    """Depth-first search for a path p -> q along constraint edges whose vertices lie on
-    the segment (within ``ulps``) and strictly advance along it, visiting every vertex of
-    ``required`` (vertices on the open segment).  Returns (path or None, the vertex where
-    the deepest attempt stopped, its depth)."""
-    x, y = ex.x, ex.y
+class _Segment:
+    """An input segment p -> q with exact questions about vertices near it, at the chain
+    tolerance ``delta`` (a Fraction, in coordinate units)."""
 
-    def t_of(w: int) -> int:
-        return (x[w] - x[p]) * dx + (y[w] - y[p]) * dy
+    def __init__(self, ex: ExactCoords, p: int, q: int, delta: Fraction):
+        self.ex, self.p, self.q = ex, p, q
+        self.dx, self.dy = ex.x[q] - ex.x[p], ex.y[q] - ex.y[p]
+        self.len2 = self.dx * self.dx + self.dy * self.dy
+        # delta in the integer units of ex (coordinates times den), squared, as a Fraction.
+        self.d2 = (delta * ex.den) ** 2
+        self._near: dict[int, bool] = {}
 
-    # Required vertices by position along the segment: a step may not pass the next one.
-    must = sorted((t_of(w), w) for w in required)
-    must_t = [t for t, _ in must]
+    def t(self, w: int) -> int:
+        """Position of w along p -> q, times |pq| (integer units squared)."""
+        ex = self.ex
+        return (ex.x[w] - ex.x[self.p]) * self.dx + (ex.y[w] - ex.y[self.p]) * self.dy
 
-    near: dict[int, bool] = {}
+    def back_within(self, tu: int, tw: int) -> bool:
+        """Is a step from position tu to tw no more than delta backwards?"""
+        back = tu - tw
+        return back <= 0 or back * back <= self.d2 * self.len2
 
-    def candidates(u: int, tu: int) -> list[int]:
-        k = bisect.bisect_right(must_t, tu)
-        bound, stop = must[k] if k < len(must) else (len2, q)
-        out = []
-        for w in adj.get(u, ()):
-            tw = t_of(w)
-            if tw <= tu or tw > bound or (tw == bound and w != stop):
-                continue
-            if w != q:
-                if w not in near:
-                    near[w] = _near_line(ex, p, q, w, len2, ex.den, ulps)
-                if not near[w]:
-                    continue
-            out.append((tw, w))
-        out.sort()
-        return [w for _, w in out]
+    def near(self, w: int) -> bool:
+        """Is w within delta of the closed segment? (Exactly: squared distances in
+        integers and one Fraction.)"""
+        if w in (self.p, self.q):
+            return True
+        hit = self._near.get(w)
+        if hit is None:
+            ex = self.ex
+            t = self.t(w)
+            if t <= 0:
+                ox, oy = ex.x[w] - ex.x[self.p], ex.y[w] - ex.y[self.p]
+                hit = ox * ox + oy * oy <= self.d2
+            elif t >= self.len2:
+                ox, oy = ex.x[w] - ex.x[self.q], ex.y[w] - ex.y[self.q]
+                hit = ox * ox + oy * oy <= self.d2
+            else:
+                o = ex.orient(self.p, self.q, w)
+                hit = o * o <= self.d2 * self.len2
+            self._near[w] = hit
+        return hit
 
-    path = [p]
-    tvals = [0]
-    todo = [candidates(p, 0)]
-    failed: set[int] = set()
-    deepest, deepest_at = 0, p
+
+def _find_chain(seg: _Segment, adj: dict[int, list[int]], a: int, b: int) -> list[int] | None:
+    """Depth-first search for a path a -> b along constraint edges whose vertices lie
+    within delta of the segment and never step back along it by more than delta. The chain
+    is searched stop to stop (a and b are consecutive input points on the segment), so it
+    visits them in order; the step rule keeps it from going back past one, except within a
+    cluster of points closer than delta, where order means nothing."""
+    path = [a]
+    todo = [sorted(adj.get(a, ()), key=seg.t, reverse=True)]
+    seen = {a}
     while path:
-        if path[-1] == q:
-            return path, q, len(path) - 1
+        if path[-1] == b:
+            return path
+        u = path[-1]
+        tu = seg.t(u)
         nxt = -1
         while todo[-1]:
-            w = todo[-1].pop(0)
-            if w not in failed:
-                nxt = w
-                break
+            w = todo[-1].pop()
+            if w in seen:
+                continue
+            if not seg.back_within(tu, seg.t(w)) or (w != b and not seg.near(w)):
+                continue
+            nxt = w
+            break
         if nxt < 0:
-            failed.add(path.pop())
-            tvals.pop()
+            path.pop()
             todo.pop()
             continue
-        tw = t_of(nxt)
+        seen.add(nxt)
         path.append(nxt)
-        tvals.append(tw)
-        todo.append(candidates(nxt, tw))
-        if len(path) - 1 > deepest:
-            deepest, deepest_at = len(path) - 1, nxt
-    return None, deepest_at, deepest
+        todo.append(sorted(adj.get(nxt, ()), key=seg.t, reverse=True))
+    return None
 
 
 def _input_points_on_segment(
@@ -743,32 +742,12 @@ def _input_points_on_segment(
     return out
 
 
-def _near_line(ex: ExactCoords, p: int, q: int, w: int, len2: int, den: int, ulps: float) -> bool:
-    """Is vertex w within tolerance of the line through p and q?
-
-    The tolerance is ``ulps`` ulps of the largest coordinate magnitude involved plus
-    ``2 * ulps`` machine epsilons of the segment length: what rounding a constructed point
-    (p + t (q - p), a circle-segment intersection, ...) to float64 can cost.  Decided
-    exactly: dist^2 = orient^2 / (den^2 * len2)."""
-    o = ex.orient(p, q, w)
-    if o == 0:
-        return True
-    xy = ex.xy
-    scale = max(abs(float(xy[i, j])) for i in (p, q, w) for j in (0, 1))
-    # True division of the big integers rounds once; sqrt(len2) alone can overflow a
-    # float when a coordinate is subnormal and the common denominator is 2^1074.
-    length = math.sqrt(len2 / (den * den))
-    tol = Fraction(ulps * ulp(scale) + 2.0 * ulps * EPS * 2.0 * length)
-    tol2 = tol * tol
-    return o * o * tol2.denominator <= tol2.numerator * den * den * len2
-
-
 def check_tin(
     tin: object,
     points: ArrayLike,
     segments: ArrayLike | None = None,
     *,
-    ulps: float = 8.0,
+    tolerance: Fraction | None = None,
     filtered: bool | None = None,
 ) -> ExactReport:
     """:func:`check_mesh` on an object with the attributes of ``tin_refine``'s Tin."""
@@ -779,6 +758,6 @@ def check_tin(
         segments,
         getattr(tin, "constraint_edges", None),
         getattr(tin, "duplicate_of", None),
-        ulps=ulps,
+        tolerance=tolerance,
         filtered=filtered,
     )

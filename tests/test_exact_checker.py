@@ -160,10 +160,13 @@ def test_chain_must_advance() -> None:
     assert "uncovered_segment" in kinds(rep)
 
 
-def test_near_line_tolerance_is_a_few_ulps() -> None:
+def test_chain_tolerance_is_the_engines() -> None:
+    # 2^-40 of the power of two at or above the largest input coordinate.
     seg = np.array([[0, 1]])
     cons = np.array([[0, 5], [5, 1]])
-    for dy, ok in ((1e-16, True), (-2e-16, True), (1e-12, False)):
+    delta = float(exact.chain_tolerance(SQ))
+    assert delta == 2.0 ** -40 * 2.0 ** math.ceil(math.log2(np.abs(SQ).max()))
+    for dy, ok in ((1e-16, True), (-0.9 * delta, True), (1.1 * delta, False), (1e-9, False)):
         v = SQS.copy()
         v[5, 1] = dy
         rep = exact.check_mesh(v, SQS_TRIS, SQ, seg, cons)
@@ -320,8 +323,9 @@ def test_input_point_exactly_on_segment_must_be_in_chain() -> None:
     )
     cons = np.array([[0, 5], [5, 6], [6, 1]])
     rep = exact.check_mesh(verts, tris, pts, np.array([[0, 1]]), cons)
-    assert rep.chains[0] == [0, 5, 6, 1]
-    assert "vertex_skipped" in kinds(rep)
+    assert rep.chains[0] is None
+    assert "uncovered_segment" in kinds(rep)
+    assert "through the 1 input points exactly on it" in rep.summary()
 
 
 def test_chain_search_keeps_to_input_points_on_the_segment() -> None:
@@ -338,4 +342,4 @@ def test_chain_search_keeps_to_input_points_on_the_segment() -> None:
     cons = np.array([[0, 5], [5, 1], [0, 2], [2, 1]])
     rep = exact.check_mesh(verts, tris, pts, np.array([[0, 1]]), cons)
     assert rep.chains[0] == [0, 2, 1], rep.summary()
-    assert "vertex_skipped" not in kinds(rep)
+    assert "uncovered_segment" not in kinds(rep)

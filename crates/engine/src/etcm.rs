@@ -194,7 +194,11 @@ impl Plan {
             merged,
         } = units;
         let remain = canonical_pieces(coords, &units);
-        let apexes = small_angle_apexes(coords, &units);
+        let apexes = if std::env::var_os("TIN_NO_FANS").is_some() {
+            FastSet::default()
+        } else {
+            small_angle_apexes(coords, &units)
+        };
         let segment_apex = units
             .iter()
             .map(|&[a, b]| match (apexes.contains(&a), apexes.contains(&b)) {
@@ -473,12 +477,18 @@ impl<'t, 'c> Refiner<'t, 'c> {
         self.stats.overlap_cuts += 1;
         let (lo, hi) = (length - t2, t1);
         let back = scale(forward, -1.0);
+        // An aligned cut is taken only well inside the piece: between close, nearly
+        // parallel units the neighbour's newest point faces this piece's far end, and
+        // cutting there again and again moved each piece on by the cut margin alone (two
+        // units a tenth of a nanometre apart chased each other for millions of points;
+        // the share is the least that ended that chase with no measurable cost elsewhere).
+        let inner = |t: f64| t > lo.max(length / 256.0) && t < hi.min(255.0 * length / 256.0);
         let middle = self
             .aligned_cut(piece, head, a, forward, hi)
-            .filter(|&t| t > lo)
+            .filter(|&t| inner(t))
             .or_else(|| {
                 let t = self.aligned_cut(piece, tail, b, back, length - lo)?;
-                Some(length - t).filter(|&t| t < hi)
+                Some(length - t).filter(|&t| inner(t))
             })
             .or_else(|| self.snapped_cut(piece, lo, hi, true, false))
             .unwrap_or(0.5 * (lo + hi));

@@ -497,15 +497,20 @@ impl CoverageSearch {
         while let Some((u, tu)) = self.stack.pop() {
             self.candidates.clear();
             for &w in graph.of(u) {
-                if w == to {
-                    return true;
-                }
                 if self.visited_by[w as usize] == stamp {
                     continue;
                 }
                 // Rounded Steiner points a few ulps apart may step back by up to the
-                // tolerance; the visited stamps still keep the search finite.
+                // tolerance; the visited stamps still keep the search finite. The target
+                // too is reached only without going back (a chain that runs past a stop
+                // and returns to it does not visit the stops in order).
                 let (tw, distance) = probe.place(vtx(vertices, w));
+                if w == to {
+                    if tw > tu - slack {
+                        return true;
+                    }
+                    continue; // not visited: it may still be reached the right way
+                }
                 if distance <= probe.tolerance && tw >= lo && tw <= hi && tw > tu - slack {
                     self.candidates.push((distance, w, tw));
                 }
@@ -602,6 +607,9 @@ fn check_segment_coverage(
                 .map(|&(_, w)| (w, probe.place(vtx(vertices, w)).0)),
         );
         stops.push((j, 1.0));
+        // Stop to stop, so the chain visits them in order: the step rule keeps it from
+        // going back past one, except within a cluster of points closer than δ, where
+        // order means nothing.
         let broken = stops
             .windows(2)
             .find(|pair| !search.covers(&graph, vertices, &probe, pair[0], pair[1]));
