@@ -194,11 +194,7 @@ impl Plan {
             merged,
         } = units;
         let remain = canonical_pieces(coords, &units);
-        let apexes = if std::env::var_os("TIN_NO_FANS").is_some() {
-            FastSet::default()
-        } else {
-            small_angle_apexes(coords, &units)
-        };
+        let apexes = small_angle_apexes(coords, &units);
         let segment_apex = units
             .iter()
             .map(|&[a, b]| match (apexes.contains(&a), apexes.contains(&b)) {

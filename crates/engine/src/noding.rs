@@ -810,9 +810,10 @@ fn chains(
         }
         stops.insert(0, u);
         stops.push(v);
+        let graph = PieceGraph::new(run);
         let mut chain = vec![u];
         for pair in stops.windows(2) {
-            let path = path_through(run, pair[0], pair[1]).ok_or(s)?;
+            let path = graph.path(pair[0], pair[1]).ok_or(s)?;
             chain.extend_from_slice(&path[1..]);
         }
         out.segments.push(s);
@@ -822,38 +823,55 @@ fn chains(
     Ok(out)
 }
 
-/// A shortest path from `from` to `to` over the edges `(_, a, b)`.
-fn path_through(edges: &[(u32, u32, u32)], from: u32, to: u32) -> Option<Vec<u32>> {
-    let mut neighbours: FastMap<u32, Vec<u32>> = FastMap::default();
-    for &(_, a, b) in edges {
-        neighbours.entry(a).or_default().push(b);
-        neighbours.entry(b).or_default().push(a);
-    }
-    for list in neighbours.values_mut() {
-        list.sort_unstable();
-    }
-    let mut previous: FastMap<u32, u32> = FastMap::default();
-    previous.insert(from, EMPTY);
-    let mut queue = std::collections::VecDeque::from([from]);
-    while let Some(x) = queue.pop_front() {
-        if x == to {
-            break;
+/// The pieces of one segment as a graph, for the paths between its stops.
+struct PieceGraph {
+    neighbours: FastMap<u32, Vec<u32>>,
+}
+
+impl PieceGraph {
+    fn new(edges: &[(u32, u32, u32)]) -> Self {
+        let mut neighbours: FastMap<u32, Vec<u32>> = FastMap::default();
+        for &(_, a, b) in edges {
+            neighbours.entry(a).or_default().push(b);
+            neighbours.entry(b).or_default().push(a);
         }
-        for &y in neighbours.get(&x).into_iter().flatten() {
-            if let std::collections::hash_map::Entry::Vacant(e) = previous.entry(y) {
-                e.insert(x);
-                queue.push_back(y);
+        for list in neighbours.values_mut() {
+            list.sort_unstable();
+        }
+        PieceGraph { neighbours }
+    }
+
+    /// A shortest path from `from` to `to`: the piece between them when there is one (the
+    /// common case, so that a segment through a thousand points on it costs a thousand
+    /// look-ups), else breadth first.
+    fn path(&self, from: u32, to: u32) -> Option<Vec<u32>> {
+        let of = |x: u32| self.neighbours.get(&x).map_or(&[][..], |v| &v[..]);
+        if of(from).binary_search(&to).is_ok() {
+            return Some(vec![from, to]);
+        }
+        let mut previous: FastMap<u32, u32> = FastMap::default();
+        previous.insert(from, EMPTY);
+        let mut queue = std::collections::VecDeque::from([from]);
+        while let Some(x) = queue.pop_front() {
+            if x == to {
+                break;
+            }
+            for &y in of(x) {
+                if let std::collections::hash_map::Entry::Vacant(e) = previous.entry(y) {
+                    e.insert(x);
+                    queue.push_back(y);
+                }
             }
         }
+        let mut path = vec![to];
+        let mut x = *previous.get(&to)?;
+        while x != EMPTY {
+            path.push(x);
+            x = previous[&x];
+        }
+        path.reverse();
+        Some(path)
     }
-    let mut path = vec![to];
-    let mut x = *previous.get(&to)?;
-    while x != EMPTY {
-        path.push(x);
-        x = previous[&x];
-    }
-    path.reverse();
-    Some(path)
 }
 
 /// Are `x` and `y` nonzero and of opposite signs?
