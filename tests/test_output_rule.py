@@ -81,6 +81,8 @@ def test_the_lock_refuses_a_second_writer_and_dies_with_its_holder(tmp_path: Pat
         ],
         stdout=subprocess.PIPE,
         text=True,
+        # Not the clone's root: its source tin_refine (no compiled _core) would shadow the wheel.
+        cwd=tmp_path,
     )
     try:
         assert holder.stdout is not None and holder.stdout.readline().strip() == "held"

@@ -209,6 +209,14 @@ def _plan(args: argparse.Namespace, job: dict[str, Any]) -> list[_Survey]:
     return surveys
 
 
+# `python -m` would put the working directory first on sys.path, so a source checkout of
+# tin_refine there (without its compiled _core) would shadow the package this batch runs.
+_WORKER = (
+    "import sys; sys.path[0] = sys.argv.pop(1); "
+    "from tin_refine.cli import main; sys.exit(main(sys.argv[1:]))"
+)
+
+
 def _start(survey: _Survey) -> None:
     import tin_refine
 
@@ -220,7 +228,7 @@ def _start(survey: _Survey) -> None:
     survey.stderr = tempfile.TemporaryFile()  # noqa: SIM115 - closed by _read
     survey.started = time.perf_counter()
     survey.proc = subprocess.Popen(
-        [sys.executable, "-m", "tin_refine", *survey.argv, "-q", "--json"],
+        [sys.executable, "-c", _WORKER, package_root, *survey.argv, "-q", "--json"],
         stdin=subprocess.DEVNULL,
         stdout=survey.stdout,
         stderr=survey.stderr,
