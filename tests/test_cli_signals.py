@@ -136,6 +136,61 @@ def test_signal_while_writing_removes_the_temporary(sig, code, big_survey, tmp_p
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.fixture(scope="module")
+def slow_engine_survey(tmp_path_factory) -> tuple[Path, Path]:
+    """2 000 soundings and 40 breaklines 2 km long, 5 mm apart at angles of 1e-5 to each
+    other: the engine needs over a million Steiner points, many seconds."""
+    shapely = pytest.importorskip("shapely")
+    import pyogrio
+
+    rng = np.random.default_rng(5)
+    x0, y0 = 370_000.0, 4_250_000.0
+    lines = [
+        shapely.LineString([(x0, y0 + 0.005 * i, -5.0), (x0 + 2000, y0 + 0.005 * i + 2000 * a, -5.0)])
+        for i, a in enumerate(rng.uniform(-1e-5, 1e-5, 40))
+    ]
+    folder = tmp_path_factory.mktemp("slow_engine")
+    breaklines = folder / "lines.gpkg"
+    pyogrio.raw.write(
+        breaklines, geometry=shapely.to_wkb(np.array(lines, dtype=object), output_dimension=3),
+        field_data=[], fields=[], layer="breaklines", geometry_type="LineString Z",
+        crs="EPSG:32618", driver="GPKG",
+    )  # fmt: skip
+    soundings = folder / "soundings.xyz"
+    xy = rng.uniform(0, 2000, (2000, 2)) + [x0, y0 - 1000]
+    with open(soundings, "w") as f:
+        f.write("x y depth\n")
+        np.savetxt(f, np.column_stack([xy, rng.uniform(1, 30, len(xy))]), fmt="%.3f")
+    return soundings, breaklines
+
+
+@pytest.mark.parametrize(("sig", "code"), EXITS, ids=["SIGINT", "SIGTERM"])
+def test_signal_while_the_engine_runs(sig, code, slow_engine_survey, tmp_path):
+    soundings, breaklines = slow_engine_survey
+    out = tmp_path / "out"
+    out.mkdir()
+    proc = start("build", soundings, "--assume-crs", "EPSG:32618", "--breaklines",
+                 f"{breaklines}:breaklines", "--breaklines-z-positive", "up",
+                 "--max-steiner", "50000000", "-o", out / "t.gpkg", "--report", out / "r.json")  # fmt: skip
+    assert proc.stderr is not None
+    seen = []
+    while not any(" snap " in line for line in seen):  # the next stage is the engine
+        line = proc.stderr.readline()
+        if not line:
+            pytest.fail(f"the build ended before its engine stage: {seen}")
+        seen.append(line)
+    time.sleep(0.5)
+    assert proc.poll() is None
+    rc, seconds = stopped(proc, sig)
+    assert rc == code
+    assert seconds < 1.5, seconds
+    rest = proc.stderr.read().splitlines()
+    assert not any(" engine " in line for line in rest), "the engine stage finished"
+    expected = f"tin-refine: {WORDS[sig]} ({sig.name}); temporary files removed"
+    assert [ln for ln in rest if ln.strip()][-1:] == [expected], rest
+    assert list(out.iterdir()) == []
+
+
 def test_sigkill_leftovers_are_removed_by_the_next_run(big_survey, tmp_path):
     out = tmp_path / "big.xml"
     proc = _frozen_in_write(big_survey, out)

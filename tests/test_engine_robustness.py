@@ -20,6 +20,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -122,6 +123,45 @@ def test_timeout_stops_a_long_call() -> None:
         tin_refine.conforming_delaunay(points, segments, timeout=-1.0)
 
 
+def test_cancel_stops_a_long_call_on_a_worker_thread() -> None:
+    # A QGIS task runs the engine off the main thread, where signals never arrive: its
+    # feedback's isCanceled is what must stop the call.
+    points, segments = hairline_band()
+    polls: list[float] = []
+    outcome: dict[str, Any] = {}
+
+    def cancel() -> bool:
+        polls.append(time.perf_counter())
+        return polls[-1] - polls[0] > 0.5
+
+    def run() -> None:
+        try:
+            tin_refine.conforming_delaunay(points, segments, max_steiner=20_000_000, cancel=cancel)
+        except BaseException as exc:  # noqa: BLE001 - the test inspects what it was
+            outcome["raised"] = exc
+        outcome["ended"] = time.perf_counter()
+
+    worker = threading.Thread(target=run)
+    worker.start()
+    worker.join(timeout=30)
+    assert not worker.is_alive()
+    assert isinstance(outcome.get("raised"), tin_refine.Cancelled), outcome
+    assert len(polls) > 10, "the engine polled cancel() too rarely"
+    assert outcome["ended"] - polls[0] < 1.5
+
+
+def test_an_exception_of_cancel_is_the_calls_error() -> None:
+    points, segments = hairline_band()
+
+    def cancel() -> bool:
+        raise LookupError("the caller's own")
+
+    with pytest.raises(LookupError, match="the caller's own"):
+        tin_refine.conforming_delaunay(points, segments, max_steiner=20_000_000, cancel=cancel)
+    with pytest.raises(tin_refine.Cancelled):
+        tin_refine.delaunay(np.random.default_rng(2).uniform(size=(200_000, 2)), cancel=lambda: True)
+
+
 def test_a_hairline_band_stops_at_its_default_budget_in_seconds() -> None:
     # The default budget's ceiling (64 per input item and a million more) is what ends it.
     points, segments = hairline_band()
@@ -169,7 +209,7 @@ _LONG_CALL = textwrap.dedent(
 @pytest.mark.parametrize("stage", ["refine", "delaunay"])
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_stops_a_running_call_within_a_second(stage: str, signum: int) -> None:
-    args = [sys.executable, "-c", _LONG_CALL, stage]
+    args = [sys.executable, "-P", "-c", _LONG_CALL, stage]
     if signum == signal.SIGTERM:
         args.append("handler")
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}

@@ -12,6 +12,7 @@ from __future__ import annotations
 from ._core import __version__
 from .api import conforming_delaunay, delaunay, release_memory
 from .errors import (
+    Cancelled,
     ConformityError,
     InputError,
     SteinerBudgetError,
@@ -24,6 +25,7 @@ from .quality import quality
 from .validation import ValidationReport, validate
 
 __all__ = [
+    "Cancelled",
     "ConformityError",
     "InputError",
     "SteinerBudgetError",

@@ -1,3 +1,4 @@
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -10,6 +11,7 @@ def conforming_delaunay(
     method: str = "etcm",
     max_steiner: int | None = None,
     timeout: float | None = None,
+    cancel: Callable[[], None] | None = None,
 ) -> dict[str, Any]: ...
 def release_memory() -> int: ...
 def validate(

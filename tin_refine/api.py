@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from . import _core
-from .errors import ConformityError, InputError, SteinerBudgetError, TimeLimitError
+from .errors import Cancelled, ConformityError, InputError, SteinerBudgetError, TimeLimitError
 from .model import Tin
 
 METHODS = ("etcm", "sapidis", "bisect")
@@ -71,6 +72,7 @@ def conforming_delaunay(
     method: str = "etcm",
     max_steiner: int | None = None,
     timeout: float | None = None,
+    cancel: Callable[[], bool] | None = None,
 ) -> Tin:
     """Conforming Delaunay triangulation: every segment becomes a chain of edges and
     every triangle stays Delaunay under exact predicates.
@@ -99,6 +101,10 @@ def conforming_delaunay(
         Seconds after which the call stops with :class:`TimeLimitError` (default: none).
         Ctrl-C (or any Python signal handler that raises) interrupts a call within a few
         milliseconds of work, on the main thread.
+    cancel : callable, optional
+        Called every few milliseconds of work, on any thread (a QGIS task's
+        ``feedback.isCanceled``); when it returns true the call stops with
+        :class:`Cancelled`.
 
     Raises
     ------
@@ -110,6 +116,8 @@ def conforming_delaunay(
         When a segment cannot be embedded; no mesh is returned.
     TimeLimitError (a TimeoutError)
         When ``timeout`` passes.
+    Cancelled
+        When ``cancel()`` returned true.
     """
     if method not in METHODS:
         raise InputError(f"method must be one of {METHODS}, got {method!r}")
@@ -119,7 +127,7 @@ def conforming_delaunay(
         raise InputError(f"timeout must be a finite number of seconds >= 0, got {timeout}")
     pts = _as_points(points)
     segs = _as_segments(segments)
-    out = _call_engine(pts, segs, method, max_steiner, timeout)
+    out = _call_engine(pts, segs, method, max_steiner, timeout, cancel)
     tin = _tin_from_core(out, method)
     if "budget_exceeded" in out:
         budget, segment, a, b, left, work = out["budget_exceeded"]
@@ -139,11 +147,23 @@ def conforming_delaunay(
 
 
 def _call_engine(
-    pts: np.ndarray, segs: np.ndarray, method: str, max_steiner: int | None, timeout: float | None
+    pts: np.ndarray,
+    segs: np.ndarray,
+    method: str,
+    max_steiner: int | None,
+    timeout: float | None,
+    cancel: Callable[[], bool] | None,
 ) -> dict[str, Any]:
     """The binding's call, its errors mapped onto tin_refine's."""
+    poll = None
+    if cancel is not None:
+        # The engine stops on whatever its poll raises.
+        def poll() -> None:
+            if cancel():
+                raise Cancelled(f"cancelled during the engine ({method})")
+
     try:
-        return _core.conforming_delaunay(pts, segs, method, max_steiner, timeout)
+        return _core.conforming_delaunay(pts, segs, method, max_steiner, timeout, poll)
     except ValueError as exc:
         raise InputError(str(exc)) from None
     except TimeoutError as exc:
@@ -169,8 +189,11 @@ def release_memory() -> int:
     return int(_core.release_memory())
 
 
-def delaunay(points: Any, /, *, timeout: float | None = None) -> Tin:
-    """Plain Delaunay triangulation of ``points`` (exact predicates, duplicates merged)."""
+def delaunay(
+    points: Any, /, *, timeout: float | None = None, cancel: Callable[[], bool] | None = None
+) -> Tin:
+    """Plain Delaunay triangulation of ``points`` (exact predicates, duplicates merged);
+    ``timeout`` and ``cancel`` as for :func:`conforming_delaunay`."""
     pts = _as_points(points)
-    out = _call_engine(pts, np.empty((0, 2), dtype=np.int64), "etcm", None, timeout)
+    out = _call_engine(pts, np.empty((0, 2), dtype=np.int64), "etcm", None, timeout, cancel)
     return _tin_from_core(out, "delaunay")

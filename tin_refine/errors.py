@@ -44,6 +44,11 @@ class TimeLimitError(TinRefineError, TimeoutError):
     """An engine call ran past its ``timeout``; nothing is returned."""
 
 
+class Cancelled(TinRefineError):
+    """The caller's ``cancel`` callback asked for a stop (between a build's stages, or
+    during an engine call); nothing is returned."""
+
+
 class ValidationError(TinRefineError, RuntimeError):
     """A mesh failed the exact checks of :func:`tin_refine.validate`."""
 

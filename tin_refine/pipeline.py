@@ -20,16 +20,17 @@ pipeline inside QGIS's Python.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from . import api, kernels
-from .errors import InputError, SurveyError, TinRefineError
+from .errors import Cancelled, InputError, SurveyError
 from .quality import quality
 from .survey import LINE_KINDS, VERTEX_SOURCES, Lines, SurfaceTin, Survey
 from .validation import validate
@@ -51,10 +52,6 @@ _SOURCE_OF_KIND = {
 }
 
 Progress = Callable[[str, float], None]
-
-
-class Cancelled(TinRefineError):
-    """The caller's ``cancel`` callback asked the build to stop between stages."""
 
 
 @dataclass(frozen=True)
@@ -81,6 +78,21 @@ class BuildOptions:
             raise InputError(f"max edge must be > 0, got {self.max_edge}")
         if not np.isfinite(self.coast_z):
             raise InputError(f"coast z must be finite, got {self.coast_z}")
+
+
+def _in_background(fn: Callable[..., Any], *args: Any) -> Future:
+    """``fn(*args)`` on a daemon thread: a build stopped by a signal or an error exits at
+    once instead of waiting for it (a ThreadPoolExecutor joins its threads at exit)."""
+    future: Future = Future()
+
+    def run() -> None:
+        try:
+            future.set_result(fn(*args))
+        except BaseException as exc:  # noqa: BLE001 - handed to whoever waits for it
+            future.set_exception(exc)
+
+    threading.Thread(target=run, name="tin-refine line z", daemon=True).start()
+    return future
 
 
 @dataclass
@@ -135,7 +147,8 @@ def build_tin(
     """Conforming Delaunay TIN with Z of ``survey``, land removed.
 
     ``progress(stage, fraction)`` is called at the start and end of each stage;
-    ``cancel()`` is polled between stages and raises :class:`Cancelled` when true.
+    ``cancel()`` is polled between stages and during the engine, and raises
+    :class:`Cancelled` when true.
     """
     opts = options or BuildOptions()
     timings: dict[str, float] = {}
@@ -148,16 +161,15 @@ def build_tin(
     # Line vertices without Z take it from the soundings' own surface, which does not
     # depend on the conforming TIN: it is built on the second core while the engine runs
     # (both release the GIL), so the "z" timing is what is left of it after the engine.
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        line_z = pool.submit(_line_vertex_z, snd, lines)
-        tin = stage.run("engine", lambda: _triangulate(survey, points, lines, opts))
-        valid = None
-        if opts.check:
-            valid = stage.run(
-                "check",
-                lambda: validate(tin, points, lines.segments, raise_on_error=True).is_valid,
-            )
-        z, source = stage.run("z", lambda: _vertex_z(tin, snd, lines, opts, line_z.result()))
+    line_z = _in_background(_line_vertex_z, snd, lines)
+    tin = stage.run("engine", lambda: _triangulate(survey, points, lines, opts, cancel))
+    valid = None
+    if opts.check:
+        valid = stage.run(
+            "check",
+            lambda: validate(tin, points, lines.segments, raise_on_error=True).is_valid,
+        )
+    z, source = stage.run("z", lambda: _vertex_z(tin, snd, lines, opts, line_z.result()))
     # The engine keeps its freed blocks for a next call, but here numpy and the writer come
     # next: held, they raised the peak of a 1e6-sounding build from 570 to 706 MB.
     api.release_memory()
@@ -314,10 +326,20 @@ def _collect_lines(survey: Survey, snd: _Soundings, opts: BuildOptions) -> _Cons
 # --- stage 2: the engine --------------------------------------------------------------------
 
 
-def _triangulate(survey: Survey, points: np.ndarray, lines: _Constraints, opts: BuildOptions):
+def _triangulate(
+    survey: Survey,
+    points: np.ndarray,
+    lines: _Constraints,
+    opts: BuildOptions,
+    cancel: Callable[[], bool] | None,
+):
     try:
         return api.conforming_delaunay(
-            points, lines.segments, method=opts.method, max_steiner=opts.max_steiner
+            points,
+            lines.segments,
+            method=opts.method,
+            max_steiner=opts.max_steiner,
+            cancel=cancel,
         )
     except InputError as exc:
         names = ", ".join(p.source for p in survey.soundings)

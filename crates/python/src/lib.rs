@@ -43,10 +43,12 @@ impl From<EngineError> for PyErr {
 /// signal handler raised (KeyboardInterrupt, SystemExit, ...) is the call's error.
 ///
 /// Signals are only handled on the main thread; elsewhere (a QGIS worker) the check
-/// costs nothing and never stops the call.
+/// costs nothing and never stops the call. `cancel`, when given, is called at the same
+/// points on any thread; the exception it raises stops the call and is its error.
 fn interruptible<T: Send>(
     py: Python<'_>,
     timeout: Option<f64>,
+    cancel: Option<Py<PyAny>>,
     job: impl FnOnce(&Control) -> Result<T, Error> + Send,
 ) -> PyResult<T> {
     let limit = match timeout {
@@ -61,11 +63,17 @@ fn interruptible<T: Send>(
     let raised: Mutex<Option<PyErr>> = Mutex::new(None);
     let result = py.detach(|| {
         let cancel = || {
-            Python::attach(|py| match py.check_signals() {
-                Ok(()) => false,
-                Err(err) => {
-                    *raised.lock().unwrap_or_else(|e| e.into_inner()) = Some(err);
-                    true
+            Python::attach(|py| {
+                let polled = py.check_signals().and_then(|()| match &cancel {
+                    Some(callback) => callback.bind(py).call0().map(drop),
+                    None => Ok(()),
+                });
+                match polled {
+                    Ok(()) => false,
+                    Err(err) => {
+                        *raised.lock().unwrap_or_else(|e| e.into_inner()) = Some(err);
+                        true
+                    }
                 }
             })
         };
@@ -199,12 +207,12 @@ fn stats_to_dict<'py>(py: Python<'py>, out: &Conformed) -> PyResult<Bound<'py, P
     Ok(d)
 }
 
-/// conforming_delaunay(points, segments, method, max_steiner, timeout) -> dict
+/// conforming_delaunay(points, segments, method, max_steiner, timeout, cancel) -> dict
 ///
 /// Interrupted within a few milliseconds by a signal (see `interruptible`); `timeout` in
 /// seconds raises TimeoutError.
 #[pyfunction]
-#[pyo3(signature = (points, segments, method="etcm", max_steiner=None, timeout=None))]
+#[pyo3(signature = (points, segments, method="etcm", max_steiner=None, timeout=None, cancel=None))]
 fn conforming_delaunay<'py>(
     py: Python<'py>,
     points: PyReadonlyArray2<'py, f64>,
@@ -212,6 +220,7 @@ fn conforming_delaunay<'py>(
     method: &str,
     max_steiner: Option<usize>,
     timeout: Option<f64>,
+    cancel: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     // Borrow the numpy buffers as rows: a million points would otherwise be copied once
     // more just to cross the boundary.
@@ -221,7 +230,7 @@ fn conforming_delaunay<'py>(
         method: parse_method(method)?,
         max_steiner,
     };
-    let out = interruptible(py, timeout, |control| {
+    let out = interruptible(py, timeout, cancel, |control| {
         tin_engine::conforming_delaunay_with(pts, segs, &options, control)
     })?;
     conformed_to_dict(py, out)
