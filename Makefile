@@ -2,7 +2,7 @@
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 
-.PHONY: ci venv dev test test-thorough lint rust-check plugin-zip
+.PHONY: ci venv dev test test-thorough lint rust-check plugin-zip fuzz fuzz-cargo
 
 ci:
 	bash .ci/run
@@ -29,6 +29,18 @@ lint:
 
 rust-check:
 	cargo test --workspace
+
+# The engine's fuzz campaign (tests/fuzz_families.py through every method, each call in a
+# worker with a time limit); CI runs the same families briefly under hypothesis.
+FUZZ_SECONDS ?= 1800
+fuzz:
+	$(PY) -P benchmarks/fuzz_campaign.py --seconds $(FUZZ_SECONDS)
+
+# Coverage-guided fuzzing with libFuzzer. cargo-fuzz needs nightly features; RUSTC_BOOTSTRAP
+# lets the stable toolchain provide them (`cargo install cargo-fuzz` first).
+fuzz-cargo:
+	cd crates/engine && RUSTC_BOOTSTRAP=1 cargo fuzz run conforming -- \
+		-max_total_time=$(FUZZ_SECONDS) -max_len=400 -timeout=10 -rss_limit_mb=4096
 
 # The QGIS plugin as the zip "Install from ZIP" accepts (tin_refine_qgis/ at its root).
 plugin-zip:
