@@ -2,6 +2,7 @@
 //!
 //! Pure Rust, no Python, no GDAL: every function here is a function of plain arrays.
 //! See `ARCHITECTURE.md` at the repository root for how the modules depend on each other.
+#![forbid(unsafe_code)]
 pub mod buckets;
 pub mod budget;
 pub mod cluster;
