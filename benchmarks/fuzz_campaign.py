@@ -115,8 +115,8 @@ class Pool:
                     proc.join()
                     done.append((job, "hang", f"no answer in {self.limit:.0f} s", self.limit, 0))
                     self.slots[k] = self._spawn()
-            if not todo and time.monotonic() >= deadline:
-                todo.clear()
+            if todo and time.monotonic() >= deadline:
+                todo.clear()  # past the deadline: finish the calls running, start no more
         for proc, conn, _, _ in self.slots:
             conn.close()
             proc.kill()
