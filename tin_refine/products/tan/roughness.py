@@ -1,0 +1,61 @@
+"""Roughness: the standard deviation of depth about each window's least-squares plane.
+
+For a complete ``k × k`` window (``k = 2 half + 1``) with cell offsets ``u`` (east) and
+``v`` (south) from its centre, ``Σu = Σv = Σuv = 0``, so the plane ``d = a + b u + c v``
+has ``a = Σd / n``, ``b = Σud / Σu²``, ``c = Σvd / Σv²`` and the residual sum of squares is
+``Σd² − (Σd)²/n − (Σud)²/Σu² − (Σvd)²/Σv²`` (``n = k²``). The window sums come from
+:func:`~.windows.pattern_sum`; depths are taken about the grid's mean first, so the sums
+of squares stay small and exact planes give (nearly) zero.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .windows import CellPattern, WindowSums, complete
+
+
+def roughness(
+    depth: np.ndarray, valid: np.ndarray, half: int, sums: WindowSums | None = None
+) -> np.ndarray:
+    """``(ny, nx)`` float64 RMS residual of depth about the window's plane, metres; NaN
+    where the window is incomplete (leaves the grid or holds a nodata cell)."""
+    valid = np.asarray(valid, dtype=bool)
+    ny, nx = valid.shape
+    sums = sums or WindowSums(valid.shape)
+    square = CellPattern.square(half)
+    ok = complete(~valid, square, sums)
+    out = np.full((ny, nx), np.nan)
+    if not ok.any():
+        return out
+    d = np.asarray(depth, dtype=np.float64).copy()
+    d -= d[valid].mean()
+    d[~valid] = 0.0
+    cols = np.arange(nx, dtype=np.float64)[None, :]
+    rows = np.arange(ny, dtype=np.float64)[:, None]
+    s0 = sums(d, square)
+    buf = d * d
+    ssr = sums(buf, square)
+    np.multiply(d, cols, out=buf)
+    su = sums(buf, square)
+    su -= cols * s0
+    np.multiply(d, rows, out=buf)
+    sv = sums(buf, square, out=d)
+    sv -= rows * s0
+    k = 2 * half + 1
+    n = float(k * k)
+    suu = k * half * (half + 1) * (2 * half + 1) / 3.0  # = Σv² too
+    # Residual sum of squares: Σd² − (Σd)²/n − ((Σud)² + (Σvd)²)/Σu².
+    np.square(s0, out=s0)
+    s0 /= n
+    ssr -= s0
+    np.square(su, out=su)
+    np.square(sv, out=sv)
+    su += sv
+    su /= suu
+    ssr -= su
+    np.maximum(ssr, 0.0, out=ssr)
+    ssr /= n
+    np.sqrt(ssr, out=ssr)
+    out[ok] = ssr[ok]
+    return out
