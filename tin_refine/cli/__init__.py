@@ -1,7 +1,7 @@
 """The ``tin-refine`` command line.
 
-Subcommands are verbs (``build``, ``batch``, ``grid``, ``info``, ``triangulate``). Data and ``--json``
-summaries go to stdout, logs to stderr. Exit codes: 0 ok, 1 failure, 2 usage. Outputs are
+Subcommands are verbs (``build``, ``batch``, ``grid``, ``contours``, ``tan``, ``info``,
+``triangulate``). Data and ``--json`` summaries go to stdout, logs to stderr. Exit codes: 0 ok, 1 failure, 2 usage. Outputs are
 written to a temporary file beside the target and renamed into place; an existing output
 is replaced only with ``--overwrite``, and an input is never overwritten.
 """
@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import TinRefineError
-from . import batch, build, contours, grid, info, triangulate
+from . import batch, build, contours, grid, info, tan, triangulate
 from .common import CliError, Log, emit_summary
 
 __all__ = ["CliError", "main"]
@@ -25,7 +25,7 @@ def parser() -> argparse.ArgumentParser:
         description="Conforming Delaunay TINs of underwater terrain (ETCM, exact predicates).",
     )
     sub = top.add_subparsers(dest="command", required=True)
-    for module in (build, batch, grid, contours, info, triangulate):
+    for module in (build, batch, grid, contours, tan, info, triangulate):
         module.add_parser(sub)
     return top
 
