@@ -77,6 +77,14 @@ def add_parser(sub: Any) -> None:
         metavar=("GOOD", "FAIR", "POOR"),
         help="largest position bound, metres, of the classes good, fair and poor (default 2 5 15)",
     )
+    fix.add_argument(
+        "--min-relief",
+        type=float,
+        default=0.5,
+        metavar="R",
+        help="class none where the depths a fix reads vary (std) by less than R times their "
+        "noise (default 0.5)",
+    )
     s = p.add_argument_group("the sensor")
     s.add_argument(
         "--sensor",
@@ -198,7 +206,8 @@ def _options(args: argparse.Namespace):
         speed=args.speed,
         ping_rate=args.ping_rate,
     )
-    thresholds = Thresholds(*args.classes) if args.classes else Thresholds()
+    limits = args.classes or (Thresholds.good, Thresholds.fair, Thresholds.poor)
+    thresholds = Thresholds(*limits, min_relief=args.min_relief)
     fix = TanOptions(window=args.window, heading=args.heading, sensor=sensor,
                      thresholds=thresholds)  # fmt: skip
     track = TrackOptions(

@@ -19,7 +19,7 @@ from ...errors import InputError
 from ...survey import SurfaceTin
 from ..grid import Grid, UncertaintyModel, grid_surface
 from . import information as info
-from .roughness import roughness
+from .roughness import relief, roughness
 from .sensors import Sensor, fix_footprints
 from .terrain import Terrain, slope_degrees, terrain_of
 from .windows import CellPattern, WindowSums, complete
@@ -30,6 +30,7 @@ BANDS = (
     ("depth_gradient_north", "m/m", "d(depth)/d(north) of the TIN's plane at the cell centre"),
     ("slope_deg", "degree", "seabed slope from horizontal"),
     ("roughness_m", "metre", "std of depth about the window's least-squares plane"),
+    ("relief_m", "metre", "std of the depths a fix reads"),
     ("fisher_ee", "m-2", "Fisher information of a fix, east-east"),
     ("fisher_en", "m-2", "Fisher information of a fix, east-north"),
     ("fisher_nn", "m-2", "Fisher information of a fix, north-north"),
@@ -37,6 +38,7 @@ BANDS = (
     ("worst_axis_m", "metre", "sqrt of the largest eigenvalue of J^-1 (inf: none)"),
     ("worst_axis_azimuth_deg", "degree", "direction of the worst axis, clockwise from grid north"),
     ("suitability", "", "class: 0 none, 1 poor, 2 fair, 3 good"),
+    ("noise_sigma_m", "metre", "RMS over the fix of sqrt(sigma_s^2/n + sigma_m^2)"),
     ("map_sigma_m", "metre", "1-sigma map uncertainty used (95% uncertainty / 1.96)"),
 )
 BAND_NAMES = tuple(name for name, _, _ in BANDS)
@@ -137,7 +139,8 @@ def map_of_terrain(terrain: Terrain, options: TanOptions) -> TanMap:
     gridding)."""
     grid, cell, valid = terrain.grid, terrain.grid.cell, terrain.valid
     east, north, sigma_m = terrain.gradient_east, terrain.gradient_north, terrain.sigma_m
-    half = max(1, math.floor(options.window / (2.0 * cell) + 0.5))
+    # the odd number of cells nearest to the window
+    half = max(1, math.floor((options.window / cell - 1.0) / 2.0 + 0.5))
     offsets, steps = fix_footprints(options.sensor, options.window, options.heading, cell)
     pattern = CellPattern.from_footprints(offsets, steps, cell)
     sums = WindowSums(grid.shape)
@@ -154,18 +157,27 @@ def map_of_terrain(terrain: Terrain, options: TanOptions) -> TanMap:
         fisher.append(j)
     del term, weight
     b = info.bounds(*fisher)
+    spread = relief(grid.depth, valid, pattern, sums)
+    noise = np.where(valid, np.square(sigma_m), 0.0)
+    noise = sums(noise, pattern, out=noise)
+    noise /= pattern.cells
+    noise += options.sensor.sigma**2 / pattern.mean_count
+    np.sqrt(noise, out=noise)
+    noise[~fix_ok] = np.nan
     bands = {
         "depth_gradient_east": east,
         "depth_gradient_north": north,
         "slope_deg": slope_degrees(east, north),
         "roughness_m": roughness(grid.depth, valid, half, sums),
+        "relief_m": spread,
         "fisher_ee": fisher[0],
         "fisher_en": fisher[1],
         "fisher_nn": fisher[2],
         "position_bound_m": b.position,
         "worst_axis_m": b.worst,
         "worst_axis_azimuth_deg": b.azimuth,
-        "suitability": info.classify(b.position, options.thresholds),
+        "suitability": info.classify(b.position, options.thresholds, spread / noise),
+        "noise_sigma_m": noise,
         "map_sigma_m": sigma_m,
     }
     bands = {name: np.ascontiguousarray(bands[name], dtype=np.float32) for name in BAND_NAMES}

@@ -32,11 +32,15 @@ CLASS_NONE, CLASS_POOR, CLASS_FAIR, CLASS_GOOD = range(4)
 @dataclass(frozen=True)
 class Thresholds:
     """Upper limits of ``position_bound_m`` (metres) for the classes good, fair and poor;
-    above ``poor`` (or singular) is none."""
+    above ``poor`` (or singular) is none. Also none, whatever the bound, where the depths
+    a fix reads vary by less than ``min_relief`` times the noise of one measurement:
+    there the relief it would match is buried in the noise, its likelihood has peaks
+    all over the search area, and no filter comes near the bound (see docs/tan.md)."""
 
     good: float = 2.0
     fair: float = 5.0
     poor: float = 15.0
+    min_relief: float = 0.5
 
     def __post_init__(self) -> None:
         from ...errors import InputError
@@ -46,11 +50,14 @@ class Thresholds:
             raise InputError(
                 f"class thresholds must satisfy 0 < good <= fair <= poor, got {values}"
             )
+        if not (np.isfinite(self.min_relief) and self.min_relief >= 0):
+            raise InputError(f"the relief ratio must be finite and >= 0, got {self.min_relief!r}")
 
     def describe(self) -> str:
         return (
             f"good: bound <= {self.good:g} m; fair: <= {self.fair:g} m; poor: <= "
-            f"{self.poor:g} m; none: larger, or no fix possible (J singular)"
+            f"{self.poor:g} m; none: larger, no fix possible (J singular), or the depths "
+            f"a fix reads vary (std) by less than {self.min_relief:g} x their noise"
         )
 
 
@@ -116,13 +123,20 @@ def bounds(jee: np.ndarray, jen: np.ndarray, jnn: np.ndarray) -> Bounds:
     return Bounds(position=position, worst=worst, best=best, azimuth=azimuth)
 
 
-def classify(position_bound: np.ndarray, thresholds: Thresholds) -> np.ndarray:
-    """Class codes (:data:`CLASSES`) as float32, NaN where the bound is NaN."""
+def classify(
+    position_bound: np.ndarray, thresholds: Thresholds, relief_ratio: np.ndarray | None = None
+) -> np.ndarray:
+    """Class codes (:data:`CLASSES`) as float32, NaN where the bound (or the relief
+    ratio, when given: relief over the noise of one measurement) is NaN."""
     b = np.asarray(position_bound, dtype=np.float64)
     out = np.full(b.shape, float(CLASS_NONE), dtype=np.float32)
     with np.errstate(invalid="ignore"):
         out[b <= thresholds.poor] = CLASS_POOR
         out[b <= thresholds.fair] = CLASS_FAIR
         out[b <= thresholds.good] = CLASS_GOOD
+        if relief_ratio is not None:
+            out[relief_ratio < thresholds.min_relief] = CLASS_NONE
     out[np.isnan(b)] = np.nan
+    if relief_ratio is not None:
+        out[np.isnan(relief_ratio)] = np.nan
     return out

@@ -1,4 +1,5 @@
-"""Roughness: the standard deviation of depth about each window's least-squares plane.
+"""Roughness and relief: the standard deviation of depth about each window's
+least-squares plane, and of the depths a fix reads about their mean.
 
 For a complete ``k × k`` window (``k = 2 half + 1``) with cell offsets ``u`` (east) and
 ``v`` (south) from its centre, ``Σu = Σv = Σuv = 0``, so the plane ``d = a + b u + c v``
@@ -15,6 +16,35 @@ import numpy as np
 from .windows import CellPattern, WindowSums, complete
 
 
+def _centred(depth: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    d = np.asarray(depth, dtype=np.float64).copy()
+    d -= d[valid].mean()
+    d[~valid] = 0.0
+    return d
+
+
+def relief(
+    depth: np.ndarray, valid: np.ndarray, pattern: CellPattern, sums: WindowSums | None = None
+) -> np.ndarray:
+    """``(ny, nx)`` float64: the standard deviation of the depths of the pattern's cells
+    around each cell, metres; NaN where the pattern is incomplete."""
+    valid = np.asarray(valid, dtype=bool)
+    sums = sums or WindowSums(valid.shape)
+    ok = complete(~valid, pattern, sums)
+    d = _centred(depth, valid)
+    n = float(pattern.cells)
+    mean = sums(d, pattern)
+    mean /= n
+    np.square(d, out=d)
+    spread = sums(d, pattern, out=d)
+    spread /= n
+    spread -= np.square(mean, out=mean)
+    np.maximum(spread, 0.0, out=spread)
+    np.sqrt(spread, out=spread)
+    spread[~ok] = np.nan
+    return spread
+
+
 def roughness(
     depth: np.ndarray, valid: np.ndarray, half: int, sums: WindowSums | None = None
 ) -> np.ndarray:
@@ -28,9 +58,7 @@ def roughness(
     out = np.full((ny, nx), np.nan)
     if not ok.any():
         return out
-    d = np.asarray(depth, dtype=np.float64).copy()
-    d -= d[valid].mean()
-    d[~valid] = 0.0
+    d = _centred(depth, valid)
     cols = np.arange(nx, dtype=np.float64)[None, :]
     rows = np.arange(ny, dtype=np.float64)[:, None]
     s0 = sums(d, square)

@@ -120,12 +120,18 @@ def _reads(cell: np.ndarray, s: np.ndarray, step: np.ndarray, window: float):
 
 
 def _window_information(
-    cell: np.ndarray, step: np.ndarray, width: int, n_steps: int, terrain: Terrain, sigma: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The information of a fix from the last ``width`` steps alone, at every step: each
-    cell hit in those steps counts once, with the footprints of the first of its steps
-    there. A cell hit at steps ``h`` adds to the fixes ending at ``h … h + width − 1``;
-    the spans of one cell's hits are merged, so it adds at most once to each."""
+    cell: np.ndarray,
+    step: np.ndarray,
+    width: int,
+    n_steps: int,
+    terrain: Terrain,
+    sigma: float,
+) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """The information of a fix from the last ``width`` steps alone, at every step, and
+    the relief of its depths over their noise: each cell hit in those steps counts once,
+    with the footprints of the first of its steps there. A cell hit at steps ``h`` adds
+    to the fixes ending at ``h … h + width − 1``; the spans of one cell's hits are
+    merged, so it adds at most once to each."""
     keys, hits = np.unique(np.column_stack([cell, step]), axis=0, return_counts=True)
     c, h = keys[:, 0], keys[:, 1]
     # a new span starts at a cell's first hit or after a gap of more than width steps
@@ -137,14 +143,26 @@ def _window_information(
     np.maximum.at(end, span, h + width)  # one past the last fix a hit reaches
     end = np.minimum(end, n_steps)
     cells = c[new]
-    w = info.measurement_weight(sigma, terrain.sigma_m.ravel()[cells], hits[new])
+    var = sigma * sigma / hits[new] + np.square(terrain.sigma_m.ravel()[cells])
+    w = 1.0 / var
     ge, gn = terrain.gradient_east.ravel()[cells], terrain.gradient_north.ravel()[cells]
-    out = []
-    for term in (w * ge * ge, w * ge * gn, w * gn * gn):
+    depth = terrain.grid.depth.ravel()[cells].astype(np.float64)
+    depth -= depth.mean() if len(depth) else 0.0
+
+    def windowed(term: np.ndarray) -> np.ndarray:
         delta = np.bincount(start, weights=term, minlength=n_steps + 1)
         delta -= np.bincount(end, weights=term, minlength=n_steps + 1)
-        out.append(np.cumsum(delta)[:n_steps])
-    return out[0], out[1], out[2]
+        return np.cumsum(delta)[:n_steps]
+
+    fisher = (windowed(w * ge * ge), windowed(w * ge * gn), windowed(w * gn * gn))
+    count = windowed(np.ones(len(cells)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = windowed(depth) / count
+        spread = np.sqrt(np.maximum(windowed(depth * depth) / count - mean * mean, 0.0))
+        noise = np.sqrt(windowed(var) / count)
+        ratio = spread / noise
+    ratio[count < 0.5] = 0.0  # no depth in the window: no relief
+    return fisher, ratio
 
 
 def _inverse(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[float, float, float]:
@@ -201,12 +219,13 @@ def track_bound(
 
     # Fixes from the last window of travel alone.
     width = max(1, math.floor(options.window / cell + 0.5))
-    fix_terms = _window_information(
+    fix_terms, relief_ratio = _window_information(
         foot_cell[on_map], foot_step[on_map], width, n_steps, terrain, sensor.sigma
     )
     fix = info.bounds(*fix_terms)
     lo = np.maximum(np.arange(n_steps) + 1 - width, 0)
-    fix_class = info.classify(fix.position, options.thresholds).astype(np.int64)
+    fix_class = info.classify(fix.position, options.thresholds, relief_ratio)
+    fix_class = np.nan_to_num(fix_class, nan=info.CLASS_NONE).astype(np.int64)
     step_s = np.minimum((np.arange(n_steps) + 1) * cell, ping_s[-1])
     good = fix_class == info.CLASS_GOOD
     last_good = np.maximum.accumulate(np.where(good, step_s, 0.0))
@@ -231,7 +250,7 @@ def track_bound(
         "worst_axis_azimuth_deg": cumulative.azimuth[at],
         "fix_bound_m": fix.position[at],
         "class_code": fix_class[at],
-        "since_good_fix_m": since_good[at],
+        "since_good_fix_m": np.maximum(out_s - last_good[at], 0.0),
         "dead_reckoning_m": dead,
         "footprints_off_map": off_window[at + 1] - off_window[lo[at]],
     }

@@ -113,19 +113,25 @@ class WindowSums:
         ny, nx = self.shape
         if values.shape != self.shape:
             raise ValueError(f"values have shape {values.shape}, the sums {self.shape}")
+        # out may be values itself: everything is read into the prefix sums first.
         if out is None:
             out = np.empty(self.shape)
-        out.fill(np.nan)
         if pattern.cells == 0:
+            out.fill(np.nan)
             return out
         j_lo, j_hi = max(0, -int(pattern.dj.min())), ny - max(0, int(pattern.dj.max()))
         i_lo, i_hi = max(0, -int(pattern.di.min())), nx - max(0, int(pattern.di.max()))
         if j_lo >= j_hi or i_lo >= i_hi:
+            out.fill(np.nan)
             return out
         h, w = j_hi - j_lo, i_hi - i_lo
         prefix = self._prefix
         prefix[:, 0] = 0.0
-        np.cumsum(values, axis=1, out=prefix[:, 1:])
+        np.cumsum(values, axis=1, out=prefix[:, 1:])  # before out is touched: it may be values
+        out[:j_lo] = np.nan
+        out[j_hi:] = np.nan
+        out[:, :i_lo] = np.nan
+        out[:, i_hi:] = np.nan
         acc = out[j_lo:j_hi, i_lo:i_hi]
         tmp = self._tmp[: h * w].reshape(h, w)
         first_term = True
