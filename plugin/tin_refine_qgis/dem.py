@@ -152,6 +152,25 @@ def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
     the CRS as WKT (default: ``g.crs`` as GDAL reads it)."""
     from tin_refine.products.rasters import sign_tags
 
+    tags = {"AREA_OR_POINT": "Area", **sign_tags(g)}
+    _atomic(path, lambda tmp: _write(g, tmp, tags, crs_wkt))
+
+
+def write_bands(
+    g: Grid,
+    path: str,
+    bands: list[tuple[str, str, np.ndarray]],
+    tags: dict[str, str],
+    crs_wkt: str | None = None,
+) -> None:
+    """float32 ``bands`` ``(name, unit, array)`` on the grid of ``g`` as a GeoTIFF at
+    ``path`` (replaced if it exists), atomically, with the DEM's creation options."""
+    _atomic(path, lambda tmp: _write_bands(g, tmp, bands, tags, crs_wkt))
+
+
+def _atomic(path: str, write) -> None:
+    """``write(tmp)`` a file beside ``path``, then rename it onto ``path``; on any error
+    nothing is left."""
     target = Path(path)
     check_destination(str(target))
     fd, name = tempfile.mkstemp(
@@ -161,7 +180,7 @@ def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
     tmp = Path(name)
     tmp.unlink()  # GDAL creates the file itself
     try:
-        _write(g, tmp, {"AREA_OR_POINT": "Area", **sign_tags(g)}, crs_wkt)
+        write(tmp)
         os.replace(tmp, target)
     finally:
         for leftover in (tmp, tmp.with_name(tmp.name + ".aux.xml")):
@@ -170,16 +189,28 @@ def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
 
 
 def _write(g: Grid, path: Path, tags: dict[str, str], crs_wkt: str | None) -> None:
-    from osgeo import gdal, osr
-
+    """The DEM's three bands."""
     flag = g.flag.astype(np.float32)
     flag[g.flag == FLAG_NODATA] = np.nan
+    bands = list(zip(BAND_NAMES, BAND_UNITS, (g.elevation, g.uncertainty, flag)))
+    _write_bands(g, path, bands, tags, crs_wkt)
+
+
+def _write_bands(
+    g: Grid,
+    path: Path,
+    bands: list[tuple[str, str, np.ndarray]],
+    tags: dict[str, str],
+    crs_wkt: str | None,
+) -> None:
+    from osgeo import gdal, osr
+
     ds = None
     gdal.PushErrorHandler("CPLQuietErrorHandler")
     gdal.ErrorReset()
     try:
         driver = gdal.GetDriverByName("GTiff")
-        ds = driver.Create(str(path), g.nx, g.ny, 3, gdal.GDT_Float32, list(GTIFF_OPTIONS))
+        ds = driver.Create(str(path), g.nx, g.ny, len(bands), gdal.GDT_Float32, list(GTIFF_OPTIONS))
         if ds is None:
             raise OutputError(f"{path}: GDAL cannot create it: {gdal.GetLastErrorMsg()}")
         ds.SetGeoTransform(g.geotransform)
@@ -193,9 +224,7 @@ def _write(g: Grid, path: Path, tags: dict[str, str], crs_wkt: str | None) -> No
             ds.SetProjection(wkt)
         for key, value in tags.items():
             ds.SetMetadataItem(key, value)
-        for k, (data, name, unit) in enumerate(
-            zip((g.elevation, g.uncertainty, flag), BAND_NAMES, BAND_UNITS), start=1
-        ):
+        for k, (name, unit, data) in enumerate(bands, start=1):
             band = ds.GetRasterBand(k)
             band.SetNoDataValue(float("nan"))
             band.SetDescription(name)

@@ -9,6 +9,7 @@ from qgis.PyQt.QtGui import QIcon
 from . import core
 from .build_tin_algorithm import BuildTinAlgorithm
 from .contours_algorithm import ContoursAlgorithm
+from .tan_map_algorithm import TanMapAlgorithm
 from .tin_to_dem_algorithm import TinToDemAlgorithm
 
 
@@ -43,3 +44,4 @@ class TinRefineProvider(QgsProcessingProvider):
         self.addAlgorithm(BuildTinAlgorithm())
         self.addAlgorithm(TinToDemAlgorithm())
         self.addAlgorithm(ContoursAlgorithm())
+        self.addAlgorithm(TanMapAlgorithm())

@@ -29,6 +29,7 @@ from ...errors import OutputError
 from ...io.atomic import atomic_path, check_output
 from .cellmap import BANDS, TanMap
 from .information import CLASSES
+from .metadata import tan_tags
 from .track import TrackResult
 
 RASTER_SUFFIXES = (".tif", ".tiff")
@@ -42,43 +43,12 @@ CLASS_COLOURS = {
     3: (26, 152, 80, 255),  # good: green
 }
 
-FORMULAS = (
-    "J = sum over the map cells a fix reads of g g^T / (sigma_s^2/n + sigma_m^2), g the "
-    "depth gradient of the TIN's plane, n the footprints averaged in a cell, sigma_m = "
-    "95% uncertainty / 1.96; position_bound_m = sqrt(trace(J^-1)); worst_axis_m = "
-    "sqrt(lambda_max(J^-1)); see docs/tan.md"
-)
-
 
 def check_suffix(path: str | os.PathLike[str], allowed: Sequence[str], what: str) -> Path:
     path = Path(path)
     if path.suffix.lower() not in allowed:
         raise OutputError(f"{path}: {what} is written as {' or '.join(allowed)}")
     return path
-
-
-def _tags(tan: TanMap) -> dict[str, str]:
-    from ..rasters import sign_tags
-
-    o = tan.options
-    base = sign_tags(tan.grid)
-    return {
-        "TAN_PRODUCT": "terrain-aided navigation map: terrain information and position "
-        "bound of a fix at each cell",
-        "TAN_WINDOW_M": f"{tan.window_m:g}",
-        "TAN_FIX": f"{o.window:g} m of track along heading {o.heading:g} deg (clockwise "
-        f"from grid north) through the cell, {tan.fix_cells} map cells, "
-        f"{tan.fix_footprints} depths",
-        "TAN_SENSOR": o.sensor.describe(),
-        "TAN_CLASSES": "suitability 0 none, 1 poor, 2 fair, 3 good; " + o.thresholds.describe(),
-        "TAN_FORMULAS": FORMULAS,
-        "TAN_MAP_UNCERTAINTY": "sigma_m = U95 / 1.96 of the DEM; " + base["UNCERTAINTY"],
-        "DEPTH_POSITIVE": "down (gradients are of depth)",
-        "VERTICAL_DATUM": base["VERTICAL_DATUM"],
-        "GENERATOR": base["GENERATOR"],
-        "INFINITE_VALUES": "position_bound_m and worst_axis_m are +inf where no fix is "
-        "possible (J singular: flat, or the same along one axis)",
-    }
 
 
 def write_tan_raster(tan: TanMap, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
@@ -113,7 +83,7 @@ def write_tan_raster(tan: TanMap, path: str | os.PathLike[str], *, overwrite: bo
             dst.set_band_description(k, name)
             dst.update_tags(k, meaning=meaning)
         dst.units = tuple(unit for _, unit, _ in BANDS)
-        dst.update_tags(AREA_OR_POINT="Area", **_tags(tan))
+        dst.update_tags(AREA_OR_POINT="Area", **tan_tags(tan))
     return path
 
 
@@ -165,7 +135,7 @@ def write_suitability(
         "BLOCKSIZE": "512",
         "OVERVIEW_RESAMPLING": "NEAREST",
     }
-    tags = _tags(tan)
+    tags = tan_tags(tan)
     with (
         atomic_path(path, overwrite=overwrite) as tmp,
         rasterio.open(tmp, "w", **profile) as dst,

@@ -1,0 +1,38 @@
+"""What the TAN rasters say about themselves (dataset tags), shared by the command line's
+writers (rasterio) and the QGIS plugin's (QGIS's GDAL): text only."""
+
+from __future__ import annotations
+
+from .cellmap import TanMap
+
+FORMULAS = (
+    "J = sum over the map cells a fix reads of g g^T / (sigma_s^2/n + sigma_m^2), g the "
+    "depth gradient of the TIN's plane, n the footprints averaged in a cell, sigma_m = "
+    "95% uncertainty / 1.96; position_bound_m = sqrt(trace(J^-1)); worst_axis_m = "
+    "sqrt(lambda_max(J^-1)); see docs/tan.md"
+)
+
+
+def tan_tags(tan: TanMap) -> dict[str, str]:
+    """Dataset tags of a TAN map raster."""
+    from ..rasters import sign_tags
+
+    o = tan.options
+    base = sign_tags(tan.grid)
+    return {
+        "TAN_PRODUCT": "terrain-aided navigation map: terrain information and position "
+        "bound of a fix at each cell",
+        "TAN_WINDOW_M": f"{tan.window_m:g}",
+        "TAN_FIX": f"{o.window:g} m of track along heading {o.heading:g} deg (clockwise "
+        f"from grid north) through the cell, {tan.fix_cells} map cells, "
+        f"{tan.fix_footprints} depths",
+        "TAN_SENSOR": o.sensor.describe(),
+        "TAN_CLASSES": "suitability 0 none, 1 poor, 2 fair, 3 good; " + o.thresholds.describe(),
+        "TAN_FORMULAS": FORMULAS,
+        "TAN_MAP_UNCERTAINTY": "sigma_m = U95 / 1.96 of the DEM; " + base["UNCERTAINTY"],
+        "DEPTH_POSITIVE": "down (gradients are of depth)",
+        "VERTICAL_DATUM": base["VERTICAL_DATUM"],
+        "GENERATOR": base["GENERATOR"],
+        "INFINITE_VALUES": "position_bound_m and worst_axis_m are +inf where no fix is "
+        "possible (J singular: flat, or the same along one axis)",
+    }
