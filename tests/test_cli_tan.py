@@ -225,3 +225,31 @@ def read_tin_like_geographic():
     return SurfaceTin(xy, -np.full(4, 10.0), np.zeros(4, dtype=np.uint8), tri,
                       np.empty((0, 2), dtype=np.int64), np.empty(0, dtype=np.uint8),
                       "EPSG:4326")  # fmt: skip
+
+
+def test_infinite_bounds_leave_the_stored_statistics_finite(tmp_path):
+    """A flat half has no fix (+inf bounds); the band statistics GDAL and QGIS stretch by
+    are those of the finite values."""
+    import tin_refine
+    from tin_refine.io.writers import write_tin
+    from tin_refine.survey import SurfaceTin
+
+    x = np.arange(61) * 10.0
+    xx, yy = np.meshgrid(x, x)
+    xy = np.column_stack([xx.ravel(), yy.ravel()]) + [370_000.0, 4_250_000.0]
+    depth = 40.0 + np.where(
+        xx.ravel() < 300, 0.0, 3.0 * np.sin(xx.ravel() / 25) * np.cos(yy.ravel() / 30)
+    )
+    tin = SurfaceTin(xy, -depth, np.zeros(len(xy), dtype=np.uint8), tin_refine.delaunay(xy).triangles,
+                     np.empty((0, 2), dtype=np.int64), np.empty(0, dtype=np.uint8), "EPSG:32618")  # fmt: skip
+    write_tin(tin, tmp_path / "tin.gpkg")
+    out = tmp_path / "tan.tif"
+    assert main(["tan", str(tmp_path / "tin.gpkg"), "-o", str(out), "--cell", "5", "--window",
+                 "50", "-q"]) == 0  # fmt: skip
+    k = BAND_NAMES.index("position_bound_m") + 1
+    with rasterio.open(out) as src:
+        bound = src.read(k)
+        tags = src.tags(k)
+    assert np.isposinf(bound).sum() > 1000 and np.isfinite(bound).sum() > 1000
+    assert float(tags["STATISTICS_MAXIMUM"]) == np.max(bound[np.isfinite(bound)])
+    assert float(tags["STATISTICS_MINIMUM"]) == np.min(bound[np.isfinite(bound)])

@@ -126,6 +126,18 @@ def test_tanmap_equals_the_command_line(harbour_tin, tanmap, tmp_path):
     assert ours["metadata"] == {k: v for k, v in cli["metadata"].items() if k in ours["metadata"]}
     for a, b in zip(ours["arrays"], cli["arrays"]):
         np.testing.assert_array_equal(a.view(np.uint32), b.view(np.uint32))  # bit for bit
+    # the stored band statistics (finite values only) too
+    from osgeo import gdal
+
+    mine, theirs = gdal.Open(str(path)), gdal.Open(str(theirs))
+    for k in range(1, mine.RasterCount + 1):
+        a, b = mine.GetRasterBand(k).GetMetadata(), theirs.GetRasterBand(k).GetMetadata()
+        assert a.keys() == b.keys() and a["meaning"] == b["meaning"], k
+        for key in ("STATISTICS_MINIMUM", "STATISTICS_MAXIMUM", "STATISTICS_VALID_PERCENT"):
+            assert a[key] == b[key], (k, key)
+        for key in ("STATISTICS_MEAN", "STATISTICS_STDDEV"):  # numpy 1.24 and 2.x sum apart
+            assert float(a[key]) == pytest.approx(float(b[key]), rel=1e-12), (k, key)
+        assert np.isfinite(float(a["STATISTICS_MAXIMUM"])), k
 
 
 @needs_qgis

@@ -162,10 +162,12 @@ def write_bands(
     bands: list[tuple[str, str, np.ndarray]],
     tags: dict[str, str],
     crs_wkt: str | None = None,
+    band_tags: list[dict[str, str]] | None = None,
 ) -> None:
     """float32 ``bands`` ``(name, unit, array)`` on the grid of ``g`` as a GeoTIFF at
-    ``path`` (replaced if it exists), atomically, with the DEM's creation options."""
-    _atomic(path, lambda tmp: _write_bands(g, tmp, bands, tags, crs_wkt))
+    ``path`` (replaced if it exists), atomically, with the DEM's creation options;
+    ``band_tags``: metadata items of each band."""
+    _atomic(path, lambda tmp: _write_bands(g, tmp, bands, tags, crs_wkt, band_tags))
 
 
 def _atomic(path: str, write) -> None:
@@ -202,6 +204,7 @@ def _write_bands(
     bands: list[tuple[str, str, np.ndarray]],
     tags: dict[str, str],
     crs_wkt: str | None,
+    band_tags: list[dict[str, str]] | None = None,
 ) -> None:
     from osgeo import gdal, osr
 
@@ -230,6 +233,8 @@ def _write_bands(
             band.SetDescription(name)
             if unit:
                 band.SetUnitType(unit)
+            for key, value in (band_tags[k - 1] if band_tags else {}).items():
+                band.SetMetadataItem(key, value)
             if band.WriteArray(np.ascontiguousarray(data, dtype=np.float32)) != 0:
                 raise OutputError(f"{path}: could not write band {k}: {gdal.GetLastErrorMsg()}")
         ds.FlushCache()

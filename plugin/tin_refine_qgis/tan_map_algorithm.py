@@ -166,7 +166,7 @@ class TanMapAlgorithm(common.TinInputAlgorithm):
 
     def _run(self, parameters, context, feedback) -> dict:
         from tin_refine.products.tan.cellmap import BANDS, map_of_terrain
-        from tin_refine.products.tan.metadata import tan_tags
+        from tin_refine.products.tan.metadata import band_statistics, tan_tags
         from tin_refine.products.tan.terrain import terrain_of
 
         from . import dem
@@ -202,7 +202,10 @@ class TanMapAlgorithm(common.TinInputAlgorithm):
         common.check_cancel(feedback, "write")
         common.progress(feedback, _SPANS, "write", 0.0)
         bands = [(name, unit, tan.bands[name]) for name, unit, _ in BANDS]
-        dem.write_bands(grid, path, bands, {"AREA_OR_POINT": "Area", **tan_tags(tan)})
+        band_tags = [{"meaning": meaning, **band_statistics(tan.bands[name])}
+                     for name, _, meaning in BANDS]  # fmt: skip
+        dem.write_bands(grid, path, bands, {"AREA_OR_POINT": "Area", **tan_tags(tan)},
+                        band_tags=band_tags)  # fmt: skip
         common.progress(feedback, _SPANS, "write", 1.0)
         summary = tan.summary()
         counts = summary["class_cells"]

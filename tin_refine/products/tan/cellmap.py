@@ -157,18 +157,21 @@ def map_of_terrain(terrain: Terrain, options: TanOptions) -> TanMap:
         fisher.append(j)
     del term, weight
     b = info.bounds(*fisher)
-    spread = relief(grid.depth, valid, pattern, sums)
+    spread = relief(grid.depth, valid, pattern, sums, ok=fix_ok)
     noise = np.where(valid, np.square(sigma_m), 0.0)
     noise = sums(noise, pattern, out=noise)
     noise /= pattern.cells
     noise += options.sensor.sigma**2 / pattern.mean_count
     np.sqrt(noise, out=noise)
     noise[~fix_ok] = np.nan
+    square = CellPattern.square(half)
+    same = sorted(zip(square.dj, square.di)) == sorted(zip(pattern.dj, pattern.di))
+    square_ok = fix_ok if same else None  # the default multibeam fix reads the square
     bands = {
         "depth_gradient_east": east,
         "depth_gradient_north": north,
         "slope_deg": slope_degrees(east, north),
-        "roughness_m": roughness(grid.depth, valid, half, sums),
+        "roughness_m": roughness(grid.depth, valid, half, sums, ok=square_ok),
         "relief_m": spread,
         "fisher_ee": fisher[0],
         "fisher_en": fisher[1],

@@ -3,6 +3,8 @@ writers (rasterio) and the QGIS plugin's (QGIS's GDAL): text only."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from .cellmap import TanMap
 
 FORMULAS = (
@@ -35,4 +37,20 @@ def tan_tags(tan: TanMap) -> dict[str, str]:
         "GENERATOR": base["GENERATOR"],
         "INFINITE_VALUES": "position_bound_m and worst_axis_m are +inf where no fix is "
         "possible (J singular: flat, or the same along one axis)",
+    }
+
+
+def band_statistics(values: np.ndarray) -> dict[str, str]:
+    """GDAL's ``STATISTICS_*`` band items over the finite values: stored in the file, they
+    are what GDAL and QGIS stretch a band by, so the infinite bounds of flat seabed do not
+    make every band's range infinite."""
+    finite = values[np.isfinite(values)]
+    if not finite.size:
+        return {}
+    return {
+        "STATISTICS_MINIMUM": f"{float(finite.min())!r}",
+        "STATISTICS_MAXIMUM": f"{float(finite.max())!r}",
+        "STATISTICS_MEAN": f"{float(finite.mean(dtype=np.float64))!r}",
+        "STATISTICS_STDDEV": f"{float(finite.std(dtype=np.float64))!r}",
+        "STATISTICS_VALID_PERCENT": f"{100.0 * np.count_nonzero(~np.isnan(values)) / values.size:.4g}",
     }

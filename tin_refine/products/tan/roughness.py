@@ -24,13 +24,18 @@ def _centred(depth: np.ndarray, valid: np.ndarray) -> np.ndarray:
 
 
 def relief(
-    depth: np.ndarray, valid: np.ndarray, pattern: CellPattern, sums: WindowSums | None = None
+    depth: np.ndarray,
+    valid: np.ndarray,
+    pattern: CellPattern,
+    sums: WindowSums | None = None,
+    ok: np.ndarray | None = None,
 ) -> np.ndarray:
     """``(ny, nx)`` float64: the standard deviation of the depths of the pattern's cells
-    around each cell, metres; NaN where the pattern is incomplete."""
+    around each cell, metres; NaN where the pattern is incomplete (``ok``, when the caller
+    has it: :func:`~.windows.complete` of the pattern)."""
     valid = np.asarray(valid, dtype=bool)
     sums = sums or WindowSums(valid.shape)
-    ok = complete(~valid, pattern, sums)
+    ok = complete(~valid, pattern, sums) if ok is None else ok
     d = _centred(depth, valid)
     n = float(pattern.cells)
     mean = sums(d, pattern)
@@ -46,15 +51,20 @@ def relief(
 
 
 def roughness(
-    depth: np.ndarray, valid: np.ndarray, half: int, sums: WindowSums | None = None
+    depth: np.ndarray,
+    valid: np.ndarray,
+    half: int,
+    sums: WindowSums | None = None,
+    ok: np.ndarray | None = None,
 ) -> np.ndarray:
     """``(ny, nx)`` float64 RMS residual of depth about the window's plane, metres; NaN
-    where the window is incomplete (leaves the grid or holds a nodata cell)."""
+    where the window is incomplete (leaves the grid or holds a nodata cell; ``ok``, when
+    the caller has it: :func:`~.windows.complete` of the square)."""
     valid = np.asarray(valid, dtype=bool)
     ny, nx = valid.shape
     sums = sums or WindowSums(valid.shape)
     square = CellPattern.square(half)
-    ok = complete(~valid, square, sums)
+    ok = complete(~valid, square, sums) if ok is None else ok
     out = np.full((ny, nx), np.nan)
     if not ok.any():
         return out

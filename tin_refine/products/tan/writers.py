@@ -29,7 +29,7 @@ from ...errors import OutputError
 from ...io.atomic import atomic_path, check_output
 from .cellmap import BANDS, TanMap
 from .information import CLASSES
-from .metadata import tan_tags
+from .metadata import band_statistics, tan_tags
 from .track import TrackResult
 
 RASTER_SUFFIXES = (".tif", ".tiff")
@@ -81,7 +81,7 @@ def write_tan_raster(tan: TanMap, path: str | os.PathLike[str], *, overwrite: bo
         for k, (name, unit, meaning) in enumerate(BANDS, start=1):
             dst.write(tan.bands[name], k)
             dst.set_band_description(k, name)
-            dst.update_tags(k, meaning=meaning)
+            dst.update_tags(k, meaning=meaning, **band_statistics(tan.bands[name]))
         dst.units = tuple(unit for _, unit, _ in BANDS)
         dst.update_tags(AREA_OR_POINT="Area", **tan_tags(tan))
     return path
