@@ -26,6 +26,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -119,6 +120,7 @@ def main() -> int:
               f"{track_wall:.2f} s", file=sys.stderr)  # fmt: skip
         del grid, terrain, tan
     cells = summary["map"]["nx"] * summary["map"]["ny"]
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024  # bytes (Linux)
     best = min(rows, key=lambda r: r["api"])
     lines = [
         (
@@ -157,6 +159,11 @@ def main() -> int:
             f"{min(r['cli'] for r in rows):.2f} s, median "
             f"{float(np.median([r['cli'] for r in rows])):.2f} s (a fresh process: Python start "
             "and imports included). Target: under 10 s."
+        ),
+        "",
+        (
+            f"Peak resident memory of the largest CLI run: {peak / 1e6:.0f} MB "
+            f"({peak / cells:.0f} bytes per cell)."
         ),
     ]
     text = "\n".join(lines) + "\n"

@@ -8,10 +8,11 @@ needs numpy and the engine only, so the QGIS plugin imports it inside QGIS's Pyt
 
 from __future__ import annotations
 
-from .cellmap import BAND_NAMES, BANDS, TanMap, TanOptions, tan_map
+from .cellmap import BAND_NAMES, BANDS, TanMap, TanOptions, map_of_terrain, tan_map
 from .information import CLASSES, Thresholds
 from .sensors import SENSOR_KINDS, Sensor
-from .terrain import map_sigma
+from .terrain import Terrain, map_sigma, terrain_of
+from .track import TrackOptions, TrackResult, track_bound
 
 __all__ = [
     "BANDS",
@@ -21,7 +22,13 @@ __all__ = [
     "Sensor",
     "TanMap",
     "TanOptions",
+    "Terrain",
     "Thresholds",
+    "TrackOptions",
+    "TrackResult",
+    "map_of_terrain",
     "map_sigma",
     "tan_map",
+    "terrain_of",
+    "track_bound",
 ]
