@@ -23,17 +23,41 @@ def triangle_gradients(vertices: np.ndarray, triangles: np.ndarray, z: np.ndarra
     ``d = -z``; NaN for a triangle of zero area."""
     v = np.asarray(vertices, dtype=np.float64)
     t = np.asarray(triangles, dtype=np.int64)
-    z = np.asarray(z, dtype=np.float64)
+    z = np.ascontiguousarray(z, dtype=np.float64)
     x, y = np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1])
-    a, b, c = (np.ascontiguousarray(t[:, k]) for k in range(3))
-    # Differences first: UTM coordinates are large.
-    e1x, e1y, e2x, e2y = x[b] - x[a], y[b] - y[a], x[c] - x[a], y[c] - y[a]
-    dz1, dz2 = z[b] - z[a], z[c] - z[a]
-    det = e1x * e2y - e1y * e2x
+    a, b, c = t[:, 0], t[:, 1], t[:, 2]
+    # Differences first (UTM coordinates are large), in place: on the development VM each
+    # fresh array of a million triangles costs more in page faults than the arithmetic.
+    first = np.take(x, a)
+    e1x = np.take(x, b)
+    e1x -= first
+    e2x = np.take(x, c)
+    e2x -= first
+    np.take(y, a, out=first)
+    e1y = np.take(y, b)
+    e1y -= first
+    e2y = np.take(y, c)
+    e2y -= first
+    np.take(z, a, out=first)
+    dz1 = np.take(z, b)
+    dz1 -= first
+    dz2 = np.take(z, c)
+    dz2 -= first
+    tmp = first
+    det = e1x * e2y
+    np.multiply(e1y, e2x, out=tmp)
+    det -= tmp
     out = np.empty((len(t), 2))
     with np.errstate(divide="ignore", invalid="ignore"):
-        out[:, 0] = (dz2 * e1y - dz1 * e2y) / det  # depth = -z, so the signs turn
-        out[:, 1] = (e2x * dz1 - e1x * dz2) / det
+        # depth = -z, so the signs turn
+        np.multiply(dz2, e1y, out=tmp)
+        np.multiply(dz1, e2y, out=e1y)
+        np.subtract(tmp, e1y, out=tmp)
+        np.divide(tmp, det, out=out[:, 0])
+        np.multiply(e2x, dz1, out=tmp)
+        np.multiply(e1x, dz2, out=e1y)
+        np.subtract(tmp, e1y, out=tmp)
+        np.divide(tmp, det, out=out[:, 1])
     out[det == 0] = np.nan
     return out
 
