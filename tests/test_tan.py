@@ -107,6 +107,21 @@ def test_cell_gradients_follow_the_owner_triangle():
     assert np.isnan(t.gradient_east[~grid.valid]).all()
 
 
+def test_the_dems_own_owner_band_gives_the_same_terrain():
+    tin = surface(hills)
+    plain = grid_surface(tin, 7.0)
+    kept = grid_surface(tin, 7.0, triangles=True)
+    assert plain.triangle is None and kept.triangle.dtype == np.int32
+    np.testing.assert_array_equal(kept.elevation, plain.elevation)
+    second = kernels.grid_tin(tin.vertices, tin.triangles, tin.z, np.zeros(tin.n_vertices, bool),
+                              plain.x0, plain.y_top, plain.cell, plain.nx, plain.ny,
+                              bands=("triangle",))["triangle"]  # fmt: skip
+    np.testing.assert_array_equal(kept.triangle, second)
+    a, b = terrain_of(tin, plain), terrain_of(tin, kept)
+    np.testing.assert_array_equal(a.gradient_east, b.gradient_east)
+    np.testing.assert_array_equal(a.gradient_north, b.gradient_north)
+
+
 def test_map_sigma_is_the_95_percent_band_over_1_96():
     tin = surface(hills, n=21)
     grid = grid_surface(tin, 10.0)

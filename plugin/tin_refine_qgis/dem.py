@@ -97,19 +97,25 @@ def grid(
     bounds: tuple[float, float, float, float] | None = None,
     template: tuple[float, float, float, int, int] | None = None,
     order: str = "1a",
+    triangles: bool = False,
 ) -> Grid:
     """Grid ``tin`` with ``grid_surface``: by cell size (and optional bounds), or on a
-    template's geometry ``(x0, y_top, cell, nx, ny)``."""
+    template's geometry ``(x0, y_top, cell, nx, ny)``; ``triangles`` keeps the owner band
+    (``Grid.triangle``)."""
     from tin_refine.products.grid import grid_surface
 
     model = UncertaintyModel(order=order)
     if template is None:
-        return grid_surface(tin, cell, bounds=bounds, model=model)
+        return grid_surface(tin, cell, bounds=bounds, model=model, triangles=triangles)
     x0, y_top, cell, nx, ny = template
     # The same grid by its bounds; a cell is computed from the origin and its own index
     # alone, so an extra column or row from rounding is cut off without changing any cell.
     out = grid_surface(
-        tin, cell, bounds=(x0, y_top - ny * cell, x0 + nx * cell, y_top), model=model
+        tin,
+        cell,
+        bounds=(x0, y_top - ny * cell, x0 + nx * cell, y_top),
+        model=model,
+        triangles=triangles,
     )
     if out.nx < nx or out.ny < ny:
         raise InputError(f"the template's grid ({nx} x {ny}) could not be reproduced")
@@ -120,6 +126,7 @@ def grid(
         elevation=np.ascontiguousarray(out.elevation[:ny, :nx]),
         uncertainty=np.ascontiguousarray(out.uncertainty[:ny, :nx]),
         flag=np.ascontiguousarray(out.flag[:ny, :nx]),
+        triangle=None if out.triangle is None else np.ascontiguousarray(out.triangle[:ny, :nx]),
     )
 
 

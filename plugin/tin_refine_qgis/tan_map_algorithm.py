@@ -192,7 +192,8 @@ class TanMapAlgorithm(common.TinInputAlgorithm):
         common.check_cancel(feedback, "grid")
         common.progress(feedback, _SPANS, "grid", 0.0)
         grid = dem.grid(read.tin, cell or options.sensor.resolution(),
-                        bounds=self._bounds(parameters, context, read.crs), order=order)  # fmt: skip
+                        bounds=self._bounds(parameters, context, read.crs), order=order,
+                        triangles=True)  # fmt: skip
         terrain = terrain_of(read.tin, grid)
         common.progress(feedback, _SPANS, "grid", 1.0)
         common.check_cancel(feedback, "map")

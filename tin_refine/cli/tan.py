@@ -319,7 +319,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     t0 = time.perf_counter()
     log.progress("grid", 0.0)
     model = UncertaintyModel(order=args.s44_order)
-    grid = grid_surface(tin, cell, bounds=bounds, model=model)
+    grid = grid_surface(tin, cell, bounds=bounds, model=model, triangles=True)
     terrain = terrain_of(tin, grid)
     stage("grid", t0)
 

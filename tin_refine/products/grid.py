@@ -126,6 +126,8 @@ class Grid:
     crs: str | None
     vertical_datum: str | None = None
     model: UncertaintyModel = field(default_factory=UncertaintyModel)
+    #: (ny, nx) int32 triangle owning each cell centre (-1 outside), when asked for
+    triangle: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -183,6 +185,7 @@ def grid_surface(
     *,
     model: UncertaintyModel | None = None,
     threads: int = 0,
+    triangles: bool = False,
 ) -> Grid:
     """Grid ``tin`` (see the module notes for geometry, uncertainty and flag).
 
@@ -199,6 +202,8 @@ def grid_surface(
         with square cells and, when both are known, in the TIN's CRS. Needs rasterio.
     model : UncertaintyModel, optional (default: S-44 Order 1a)
     threads : int, engine worker threads (default: 0, all cores up to 8)
+    triangles : bool, also keep the kernel's owner band as ``Grid.triangle`` (the TAN
+        products read the planes of those triangles)
     """
     model = model or UncertaintyModel()
     if template is not None:
@@ -218,7 +223,7 @@ def grid_surface(
         cell,
         nx,
         ny,
-        bands=("uncertainty", "flag"),
+        bands=("uncertainty", "flag", "triangle") if triangles else ("uncertainty", "flag"),
         model=(model.a, model.b, model.alpha, model.beta),
         threads=threads,
     )
@@ -232,6 +237,7 @@ def grid_surface(
         crs=tin.crs,
         vertical_datum=tin.vertical_datum,
         model=model,
+        triangle=raster.get("triangle"),
     )
 
 

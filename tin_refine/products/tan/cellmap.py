@@ -129,7 +129,7 @@ def tan_map(
     options = options or TanOptions()
     if grid is None:
         cell = options.sensor.resolution() if cell is None else cell
-        grid = grid_surface(tin, cell, bounds=bounds, model=model, threads=threads)
+        grid = grid_surface(tin, cell, bounds=bounds, model=model, threads=threads, triangles=True)
     terrain = terrain_of(tin, grid, threads=threads)
     return map_of_terrain(terrain, options)
 

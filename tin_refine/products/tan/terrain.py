@@ -64,7 +64,10 @@ def triangle_gradients(vertices: np.ndarray, triangles: np.ndarray, z: np.ndarra
 
 def owner_triangles(tin: SurfaceTin, grid: Grid, *, threads: int = 0) -> np.ndarray:
     """``(ny, nx)`` int32: the triangle owning each cell centre of ``grid`` (-1 outside),
-    by the kernel that gridded it."""
+    by the kernel that gridded it: the grid's own band when it kept it
+    (``grid_surface(..., triangles=True)``), else a second pass of the kernel."""
+    if grid.triangle is not None:
+        return grid.triangle
     raster = kernels.grid_tin(
         tin.vertices,
         tin.triangles,

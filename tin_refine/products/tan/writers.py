@@ -1,7 +1,7 @@
 """Files of the TAN products (rasterio and pyogrio: I/O only, not for QGIS's Python).
 
 ``write_tan_raster``
-    The per-cell map as one Cloud-Optimized GeoTIFF of float32 bands in the order of
+    The per-cell map as one Cloud-Optimized GeoTIFF (ZSTD) of float32 bands in the order of
     :data:`~.cellmap.BANDS`, each described by its name (``position_bound_m`` ...) and
     unit, NaN nodata, pixel-is-area, with dataset tags giving the window, heading,
     sensor, class thresholds and the formulas.
@@ -67,7 +67,10 @@ def write_tan_raster(tan: TanMap, path: str | os.PathLike[str], *, overwrite: bo
         "nodata": np.nan,
         "crs": g.crs,
         "transform": Affine(g.cell, 0.0, g.x0, 0.0, -g.cell, g.y_top),
-        "COMPRESS": "DEFLATE",
+        # ZSTD at level 1: on these noisy float bands DEFLATE compresses no better and
+        # takes about twice as long.
+        "COMPRESS": "ZSTD",
+        "LEVEL": "1",
         "PREDICTOR": "YES",
         "BLOCKSIZE": "512",
         "OVERVIEW_RESAMPLING": "NEAREST",
