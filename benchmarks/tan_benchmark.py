@@ -9,8 +9,9 @@ coordinates) with a relief of long swells and random mounds, built by the projec
 pipeline (``build_tin``) and written as a TIN GeoPackage (``write_tin``), not timed. Then,
 ``--repeats`` times each:
 
-* the Python API from the TIN in memory: ``grid_surface`` (the DEM), ``terrain_of`` (the
-  owner triangles' planes and ``σ_m``) and ``map_of_terrain`` (every band);
+* the Python API from the TIN in memory: ``grid_surface`` (the DEM, keeping the owner
+  triangles), ``terrain_of`` (their planes and ``σ_m``) and ``map_of_terrain`` (every
+  band);
 * the command line end to end, ``tin-refine tan TIN.gpkg -o TAN.tif --cell 5`` in a fresh
   process (reading the GeoPackage, the map, writing the COG), its stage timings from
   ``--json``;
@@ -101,7 +102,7 @@ def main() -> int:
     write_track(track)
     rows = []
     for r in range(args.repeats):
-        grid, g_wall, g_cpu = timed(partial(grid_surface, tin, args.cell))
+        grid, g_wall, g_cpu = timed(partial(grid_surface, tin, args.cell, triangles=True))
         terrain, t_wall, t_cpu = timed(partial(terrain_of, tin, grid))
         tan, m_wall, m_cpu = timed(partial(map_of_terrain, terrain, TanOptions()))
         api = g_wall + t_wall + m_wall

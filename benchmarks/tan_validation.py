@@ -153,12 +153,21 @@ def fix_experiment(terrain: GridTerrain, args: argparse.Namespace, rng) -> list[
                     continue
                 picked += 1
                 centre = np.array([x_c[i], y_c[j]])
-                rows.append(_one_fix(terrain, base, tan, sensor_name, name, centre, offsets,
-                                     sigma0, (j, i), args, rng))  # fmt: skip
+                row = _one_fix(terrain, base, tan, sensor_name, name, centre, offsets, sigma0,
+                               (j, i), args.runs, rng)  # fmt: skip
+                if row["below_bound"]:
+                    # Many fixes are tested at the 1 % level, so some fall below by chance:
+                    # a flagged fix is run again, five times as long, on its own seed.
+                    again = _one_fix(terrain, base, tan, sensor_name, name, centre, offsets,
+                                     sigma0, (j, i), 5 * args.runs,
+                                     np.random.default_rng([args.seed, int(j), int(i)]))  # fmt: skip
+                    row["confirmation"] = {k: again[k] for k in (
+                        "runs", "rms_m", "rms_se_m", "van_trees_m", "below_bound")}  # fmt: skip
+                rows.append(row)
     return rows
 
 
-def _one_fix(terrain, base, tan, sensor_name, class_name, centre, offsets, sigma0, ji, args, rng):
+def _one_fix(terrain, base, tan, sensor_name, class_name, centre, offsets, sigma0, ji, runs, rng):
     g = base.grid
     nominal = centre + offsets
     cols = np.floor((nominal[:, 0] - g.x0) / g.cell).astype(int)
@@ -171,21 +180,21 @@ def _one_fix(terrain, base, tan, sensor_name, class_name, centre, offsets, sigma
                      [tan.bands["fisher_en"][j, i], tan.bands["fisher_nn"][j, i]]])  # fmt: skip
     scale = max(float(np.abs(j_nom).max()), 1e-300)
     assert np.abs(band - j_nom).max() <= 1e-5 * scale + 1e-30, (band, j_nom)
-    errors = np.empty((args.runs, 2))
+    errors = np.empty((runs, 2))
     j_true = np.zeros((2, 2))
     started = time.perf_counter()
-    for run in range(args.runs):
+    for run in range(runs):
         delta = rng.normal(0.0, sigma0, 2)
         truth = nominal + delta
         z = terrain.depth(truth) + rng.normal(0.0, np.sqrt(var))
         gt = terrain.gradient(truth)
         j_true += (gt / var[:, None]).T @ gt
         errors[run] = fix_estimate(terrain, nominal, z, var, sigma0, j_nom) - delta
-    j_true /= args.runs
+    j_true /= runs
     prior = np.eye(2) / sigma0**2
     e2 = np.sum(errors * errors, axis=1)
     rms = float(np.sqrt(e2.mean()))
-    se = float(e2.std(ddof=1) / (2 * rms * np.sqrt(args.runs))) if rms > 0 else 0.0
+    se = float(e2.std(ddof=1) / (2 * rms * np.sqrt(runs))) if rms > 0 else 0.0
     van_trees = _bound(prior + j_true)
     with_prior = _bound(prior + j_nom)
     data_only = float(tan.bands["position_bound_m"][j, i])
@@ -196,7 +205,7 @@ def _one_fix(terrain, base, tan, sensor_name, class_name, centre, offsets, sigma
         "cell": [int(j), int(i)],
         "footprints": len(nominal),
         "sigma0_m": sigma0,
-        "runs": args.runs,
+        "runs": runs,
         "rms_m": rms,
         "rms_se_m": se,
         "van_trees_m": van_trees,
@@ -437,10 +446,22 @@ def write_markdown(path: Path, rows: list[Json], summary: list[Json], tracks: li
         )
     flat = [r for r in rows if r["terrain"] == "flat"]
     lines += ["", "## Checks", ""]
+    flagged = [r for r in rows if r["below_bound"]]
+    confirmed = [r for r in flagged if r["confirmation"]["below_bound"]]
     lines.append(
-        f"- fixes below the Van Trees bound beyond Monte-Carlo noise: "
-        f"{sum(r['below_bound'] for r in rows)} of {len(rows)}"
+        f"- fixes below the Van Trees bound by more than 2.33 standard errors: {len(flagged)} "
+        f"of {len(rows)} (at that one-sided 1 % level about {0.01 * len(rows):.1f} are "
+        f"expected by chance); run again with 5 × the runs on a seed of their own, "
+        f"{len(confirmed)} stay below"
     )
+    for r in flagged:
+        c = r["confirmation"]
+        lines.append(
+            f"  - {r['terrain']}, {r['sensor']}, class {r['class']}, cell {r['cell']}: RMS "
+            f"{_f(r['rms_m'])} ± {_f(r['rms_se_m'], 2)} m against {_f(r['van_trees_m'])} m "
+            f"in {r['runs']} runs; {_f(c['rms_m'])} ± {_f(c['rms_se_m'], 2)} m against "
+            f"{_f(c['van_trees_m'])} m in {c['runs']}"
+        )
     if informative:
         worst = max(r["ratio_product"] for r in informative)
         lines.append(

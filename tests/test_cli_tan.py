@@ -84,7 +84,8 @@ def test_tan_map_bands_are_named_and_equal_to_the_api(harbour, tan_run):
         assert tuple(src.transform)[:6] == (5.0, 0.0, want.grid.x0, 0.0, -5.0, want.grid.y_top)
         assert src.tags()["TAN_WINDOW_M"] == "65"
         assert "sigma_m = U95 / 1.96" in src.tags()["TAN_MAP_UNCERTAINTY"]
-        assert src.tags(ns="IMAGE_STRUCTURE")["LAYOUT"] == "COG"
+        assert src.tags(ns="IMAGE_STRUCTURE")["COMPRESSION"] == "ZSTD"
+        assert src.block_shapes[0] == (512, 512) or src.height < 512
         for k, name in enumerate(BAND_NAMES, start=1):
             np.testing.assert_array_equal(src.read(k), want.bands[name], err_msg=name)
     counts = summary["map"]["class_cells"]

@@ -1,6 +1,6 @@
 """``tin_refine.io.read_tin``: a TIN GeoPackage read back equals the TIN written, through
-GDAL's Arrow interface and without it, on the fast WKB path and the shapely one, and when
-the coordinate hash collides; a corner that is no vertex is named."""
+GDAL's Arrow interface and without it, on the fast WKB path and the shapely one; a corner
+that is no vertex is named."""
 
 from __future__ import annotations
 
@@ -63,12 +63,6 @@ def test_round_trip_with_and_without_arrow(written, monkeypatch, arrow):
 def test_the_shapely_path_reads_the_same(written, monkeypatch):
     tin, path = written
     monkeypatch.setattr(reader._Geometry, "records", lambda self, dtype: None)
-    assert_same(reader.read_tin(path), tin)
-
-
-def test_colliding_hashes_fall_back_to_the_bytes(written, monkeypatch):
-    tin, path = written
-    monkeypatch.setattr(reader, "_hash", lambda bits: np.zeros(len(bits), dtype=np.uint64))
     assert_same(reader.read_tin(path), tin)
 
 

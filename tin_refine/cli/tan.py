@@ -1,6 +1,6 @@
 """``tin-refine tan``: terrain-aided navigation maps of a TIN GeoPackage.
 
-Outputs by extension (``-o`` repeatable): ``.tif`` the per-cell TAN map (a COG of named
+Outputs by extension (``-o`` repeatable): ``.tif`` the per-cell TAN map (a GeoTIFF of named
 bands), ``.gpkg`` the points along ``--track``; besides them ``--vehicle-map`` (the DEM a
 vehicle loads, GMT netCDF or COG), ``--suitability`` (the class raster), ``--profile``
 (PNG) and ``--report-html``. See ``docs/tan.md`` for the formulas.

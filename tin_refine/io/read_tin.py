@@ -14,8 +14,7 @@ GDAL's Arrow interface when pyarrow is installed; when every feature of a layer 
 one WKB layout the writer produces (little-endian PointZ, PolygonZ of one ring of four
 points, LineStringZ of two), the coordinates are taken from the WKB bytes as one numpy
 record array, and any other layer goes through shapely as before. Corners are matched to
-vertices through a 64-bit hash of their coordinate bits, every match checked exactly (a
-collision falls back to comparing the bytes).
+vertices by the engine's exact nearest-point query at tolerance 0.
 """
 
 from __future__ import annotations
@@ -102,43 +101,23 @@ def _layout(records: np.ndarray | None, types: tuple[int, ...], **counts: int) -
     return bool(ok and all((records[k] == v).all() for k, v in counts.items()))
 
 
-def _hash(bits: np.ndarray) -> np.ndarray:
-    # Wrapping 64-bit arithmetic: a mix of both coordinates' bits, not unique (checked).
-    return (bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ bits[:, 1]
-
-
 def _match(keys_of: np.ndarray, queries: np.ndarray, what: str, path: Path) -> np.ndarray:
-    """Index into ``keys_of`` (N, 2) of each query row (M, 2), matched by exact value."""
-    keys = np.ascontiguousarray(keys_of, dtype=np.float64).view(np.uint64)
-    wanted = np.ascontiguousarray(queries, dtype=np.float64).view(np.uint64)
-    if len(keys):
-        h = _hash(keys)
-        order = np.argsort(h, kind="stable")
-        found = np.minimum(np.searchsorted(h[order], _hash(wanted)), len(keys) - 1)
-        index = order[found]
-        missed = np.flatnonzero((keys[index] != wanted).any(axis=1))
-    else:
-        index = np.zeros(len(wanted), dtype=np.int64)
-        missed = np.arange(len(wanted))
-    if len(missed):  # a hash collision, or no such vertex: compare the bytes
-        index[missed] = _match_bytes(keys_of, queries[missed], what, path)
-    return index
+    """Index into ``keys_of`` (N, 2) of each query row (M, 2), matched by exact value (the
+    engine's bucket grid, ``kernels.nearest_within`` at tolerance 0)."""
+    from .. import kernels
+    from ..errors import InputError
 
-
-def _match_bytes(keys_of: np.ndarray, queries: np.ndarray, what: str, path: Path) -> np.ndarray:
-    as_key = np.dtype((np.void, 16))
-    keys = np.ascontiguousarray(keys_of, dtype=np.float64).view(as_key).ravel()
-    wanted = np.ascontiguousarray(queries, dtype=np.float64).view(as_key).ravel()
-    order = np.argsort(keys, kind="stable")
-    found = np.searchsorted(keys[order], wanted)
-    found = np.minimum(found, len(keys) - 1) if len(keys) else found
-    ok = len(keys) > 0 and np.all(keys[order][found] == wanted)
-    if not ok:
-        bad = 0 if not len(keys) else int(np.argmax(keys[order][found] != wanted))
+    try:
+        index = kernels.nearest_within(keys_of, queries, 0.0)
+    except InputError as exc:
+        raise SurveyError(f"{path}: {what} coordinates: {exc}") from None
+    missing = np.flatnonzero(index < 0)
+    if len(missing):
         raise SurveyError(
-            f"{path}: {what} point {queries[bad].tolist()} is no vertex of the vertices layer"
+            f"{path}: {what} point {queries[missing[0]].tolist()} is no vertex of the vertices "
+            "layer"
         )
-    return order[found]
+    return index
 
 
 def _vertices(path: Path, geometry: _Geometry) -> np.ndarray:

@@ -1,10 +1,11 @@
 """Files of the TAN products (rasterio and pyogrio: I/O only, not for QGIS's Python).
 
 ``write_tan_raster``
-    The per-cell map as one Cloud-Optimized GeoTIFF (ZSTD) of float32 bands in the order of
-    :data:`~.cellmap.BANDS`, each described by its name (``position_bound_m`` ...) and
-    unit, NaN nodata, pixel-is-area, with dataset tags giving the window, heading,
-    sensor, class thresholds and the formulas.
+    The per-cell map as one tiled GeoTIFF (512 × 512, ZSTD, floating-point predictor) of
+    float32 bands in the order of :data:`~.cellmap.BANDS`, each described by its name
+    (``position_bound_m`` ...) and unit, NaN nodata, pixel-is-area, with dataset tags
+    giving the window, heading, sensor, class thresholds and the formulas, and band
+    statistics over the finite values.
 ``write_vehicle_map``
     The DEM the vehicle's TAN filter loads: through the project's raster writers
     (:mod:`tin_refine.products.rasters`) as a GMT netCDF grid (``.nc``: elevation, and
@@ -52,14 +53,14 @@ def check_suffix(path: str | os.PathLike[str], allowed: Sequence[str], what: str
 
 
 def write_tan_raster(tan: TanMap, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
-    """The per-cell map as a COG (see the module notes)."""
+    """The per-cell map as a tiled GeoTIFF (see the module notes)."""
     import rasterio
     from rasterio.transform import Affine
 
     path = check_suffix(path, RASTER_SUFFIXES, "the TAN map")
     g = tan.grid
     profile = {
-        "driver": "COG",
+        "driver": "GTiff",
         "width": g.nx,
         "height": g.ny,
         "count": len(BANDS),
@@ -67,13 +68,15 @@ def write_tan_raster(tan: TanMap, path: str | os.PathLike[str], *, overwrite: bo
         "nodata": np.nan,
         "crs": g.crs,
         "transform": Affine(g.cell, 0.0, g.x0, 0.0, -g.cell, g.y_top),
-        # ZSTD at level 1: on these noisy float bands DEFLATE compresses no better and
-        # takes about twice as long.
-        "COMPRESS": "ZSTD",
-        "LEVEL": "1",
-        "PREDICTOR": "YES",
-        "BLOCKSIZE": "512",
-        "OVERVIEW_RESAMPLING": "NEAREST",
+        # ZSTD at level 1 and no overviews: on these noisy float bands DEFLATE compresses
+        # no better at twice the time, and the COG driver's copy and overviews took longer
+        # than the whole map (gdal_translate -of COG makes one).
+        "tiled": True,
+        "blockxsize": 512,
+        "blockysize": 512,
+        "compress": "zstd",
+        "zstd_level": 1,
+        "predictor": 3,
         "BIGTIFF": "IF_SAFER",
         "NUM_THREADS": "ALL_CPUS",
     }
