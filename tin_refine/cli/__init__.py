@@ -1,9 +1,10 @@
 """The ``tin-refine`` command line.
 
 Subcommands are verbs (``build``, ``batch``, ``grid``, ``contours``, ``tan``, ``info``,
-``triangulate``). Data and ``--json`` summaries go to stdout, logs to stderr. Exit codes: 0 ok, 1 failure, 2 usage. Outputs are
-written to a temporary file beside the target and renamed into place; an existing output
-is replaced only with ``--overwrite``, and an input is never overwritten.
+``triangulate``). Data and ``--json`` summaries go to stdout, logs to stderr. Exit codes:
+0 ok, 1 failure, 2 usage. Outputs are written to a temporary file beside the target and
+renamed into place; an existing output is replaced only with ``--overwrite``, and an
+input is never overwritten.
 """
 
 from __future__ import annotations
