@@ -71,7 +71,7 @@ from tan_pmf import fix_estimate, track_filter
 from tan_terrains import GridTerrain, from_bag, synthetic
 
 from tin_refine.products.grid import grid_surface
-from tin_refine.products.tan import Sensor, TanOptions
+from tin_refine.products.tan import Sensor, TanOptions, Thresholds
 from tin_refine.products.tan.cellmap import map_of_terrain
 from tin_refine.products.tan.information import CLASSES, bounds
 from tin_refine.products.tan.sensors import fix_footprints
@@ -165,6 +165,30 @@ def fix_experiment(terrain: GridTerrain, args: argparse.Namespace, rng) -> list[
                         "runs", "rms_m", "rms_se_m", "van_trees_m", "below_bound")}  # fmt: skip
                 rows.append(row)
     return rows
+
+
+def class_table(terrain: GridTerrain) -> list[Json]:
+    """The map's classes on the terrain for each sensor, and what the relief rule did:
+    cells the bound alone puts in good or fair and the rule puts in none."""
+    tin, grid = product_grid(terrain)
+    base = terrain_of(tin, grid)
+    out = []
+    for sensor_name, (sensor, window) in sensors(terrain.d).items():
+        loose = TanOptions(window=window, sensor=sensor, thresholds=Thresholds(min_relief=0.0))
+        bands = map_of_terrain(base, loose).bands
+        by_bound = bands["suitability"]
+        ratio = bands["relief_m"] / bands["noise_sigma_m"]
+        final = map_of_terrain(base, TanOptions(window=window, sensor=sensor)).bands["suitability"]
+        has = ~np.isnan(final)
+        informative = has & (by_bound >= CLASSES.index("fair"))
+        out.append({
+            "terrain": terrain.name, "sensor": sensor_name, "cells": int(has.sum()),
+            **{name: int(np.sum(final == code)) for code, name in enumerate(CLASSES)},
+            "relief_ratio_max": float(np.nanmax(ratio[has])) if has.any() else None,
+            "good_or_fair_by_bound": int(informative.sum()),
+            "demoted_by_relief": int(np.sum(informative & (final == 0))),
+        })  # fmt: skip
+    return out
 
 
 def _one_fix(terrain, base, tan, sensor_name, class_name, centre, offsets, sigma0, ji, runs, rng):
@@ -387,7 +411,7 @@ def _f(x: Any, digits: int = 3) -> str:
 
 
 def write_markdown(path: Path, rows: list[Json], summary: list[Json], tracks: list[Json],
-                   info: Json, args: argparse.Namespace) -> None:  # fmt: skip
+                   classes: list[Json], info: Json, args: argparse.Namespace) -> None:  # fmt: skip
     lines = [
         "# TAN validation: point-mass filter against the Cramér–Rao bounds",
         "",
@@ -444,7 +468,22 @@ def write_markdown(path: Path, rows: list[Json], summary: list[Json], tracks: li
             f"{_f(t['median_ratio_product'])} | {_f(t['max_ratio_product'])} | "
             f"{t['below_bound_steps']} |"
         )
+    lines += ["", "## The map's classes and the relief rule", "",
+              ("Cells of each class on the whole map of each terrain (the fixes above are drawn "
+              "from them); `by bound` counts the cells the bound alone puts in good or fair, "
+              "`demoted` those of them the relief rule (relief below 0.5 × the noise) puts in "
+              "none."), "",
+              ("| terrain | sensor | cells | none | poor | fair | good | relief/noise max | "
+              "by bound | demoted |"),
+              "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip
+    for c in classes:
+        lines.append(
+            f"| {c['terrain']} | {c['sensor']} | {c['cells']} | {c['none']} | {c['poor']} | "
+            f"{c['fair']} | {c['good']} | {_f(c['relief_ratio_max'])} | "
+            f"{c['good_or_fair_by_bound']} | {c['demoted_by_relief']} |"
+        )
     flat = [r for r in rows if r["terrain"] == "flat"]
+    flat_maps = [c for c in classes if c["terrain"] == "flat"]
     lines += ["", "## Checks", ""]
     flagged = [r for r in rows if r["below_bound"]]
     confirmed = [r for r in flagged if r["confirmation"]["below_bound"]]
@@ -470,7 +509,9 @@ def write_markdown(path: Path, rows: list[Json], summary: list[Json], tracks: li
         )
     lines.append(
         f"- flat terrain: {sum(1 for r in flat if r['class'] == 'none')} of {len(flat)} "
-        "sampled fixes are class none; " + info["flat_classes"]
+        "sampled fixes are class none; of the flat maps' "
+        f"{sum(c['cells'] for c in flat_maps)} cells with a class, "
+        f"{sum(c['none'] for c in flat_maps)} are none"
     )
     for t in tracks:
         lines.append(
@@ -551,21 +592,13 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(args.seed)
     rows: list[Json] = []
     tracks: list[Json] = []
-    flat_classes = ""
+    classes: list[Json] = []
     started = time.perf_counter()
     for terrain in terrains(args):
         t0 = time.perf_counter()
         got = fix_experiment(terrain, args, rng)
         rows += got
-        if terrain.name == "flat":
-            tin, grid = product_grid(terrain)
-            tan = map_of_terrain(terrain_of(tin, grid), TanOptions(window=11 * terrain.d,
-                                 sensor=sensors(terrain.d)["multibeam 11x11"][0]))  # fmt: skip
-            c = tan.bands["suitability"]
-            flat_classes = (
-                f"of the flat map's {int(np.sum(~np.isnan(c)))} cells with a bound, "
-                f"{int(np.sum(c == 0))} are class none"
-            )
+        classes += class_table(terrain)
         print(f"{terrain.name}: {len(got)} fixes in {time.perf_counter() - t0:.0f} s",
               file=sys.stderr)  # fmt: skip
         if not args.no_tracks and terrain.name != "flat":
@@ -582,12 +615,12 @@ def main(argv: list[str] | None = None) -> int:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "seconds": time.perf_counter() - started,
-        "flat_classes": flat_classes,
     }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "tan_validation.json").write_text(json.dumps(
-        {"info": info, "summary": summary, "fixes": rows, "tracks": tracks}, indent=1))  # fmt: skip
-    write_markdown(args.out / "tan_validation.md", rows, summary, tracks, info, args)
+        {"info": info, "summary": summary, "classes": classes, "fixes": rows, "tracks": tracks},
+        indent=1))  # fmt: skip
+    write_markdown(args.out / "tan_validation.md", rows, summary, tracks, classes, info, args)
     draw(args.out / "tan_validation.png", rows, tracks)
     print((args.out / "tan_validation.md").read_text())
     return 0
