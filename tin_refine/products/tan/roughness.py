@@ -76,10 +76,12 @@ def roughness(
     ssr = sums(buf, square)
     np.multiply(d, cols, out=buf)
     su = sums(buf, square)
-    su -= cols * s0
     np.multiply(d, rows, out=buf)
     sv = sums(buf, square, out=d)
-    sv -= rows * s0
+    np.multiply(s0, cols, out=buf)  # Σud = Σ(column · d) − column · Σd, likewise Σvd
+    su -= buf
+    np.multiply(s0, rows, out=buf)
+    sv -= buf
     k = 2 * half + 1
     n = float(k * k)
     suu = k * half * (half + 1) * (2 * half + 1) / 3.0  # = Σv² too
