@@ -85,6 +85,10 @@ def cli(args: list[str]) -> tuple[dict, float]:
     return json.loads(run.stdout), time.perf_counter() - started
 
 
+def verdict(seconds: float, target: float = 10.0) -> str:
+    return f"{seconds:.2f} s, {'met' if seconds < target else 'not met'}"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--points", type=int, default=1_000_000)
@@ -159,7 +163,13 @@ def main() -> int:
             f"Best API total {best['api']:.2f} s; CLI end to end best "
             f"{min(r['cli'] for r in rows):.2f} s, median "
             f"{float(np.median([r['cli'] for r in rows])):.2f} s (a fresh process: Python start "
-            "and imports included). Target: under 10 s."
+            "and imports included)."
+        ),
+        "",
+        (
+            f"Target (issue 19): under 10 s. From the TIN in memory to every band (the API "
+            f"total): {verdict(best['api'])}. From the TIN GeoPackage to the written map "
+            f"(the CLI's best): {verdict(min(r['cli'] for r in rows))}."
         ),
         "",
         (
