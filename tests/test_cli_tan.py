@@ -148,14 +148,46 @@ def test_vehicle_map_and_class_raster(harbour, tan_run):
         assert src.tags(1)["CLASS_3"] == "good"
 
 
+def test_the_vehicles_std_grid_is_the_sigma_m_the_bound_used(tan_run):
+    """The filter on board loads the 1-sigma grid the map's bound was computed with."""
+    out, _ = tan_run
+    with rasterio.open(out / "vehicle_std.nc") as std, rasterio.open(out / "tan.tif") as tan:
+        assert std.transform == tan.transform and std.shape == tan.shape
+        sigma = tan.read(BAND_NAMES.index("map_sigma_m") + 1)
+        loaded = std.read(1, masked=True).filled(np.nan)
+        np.testing.assert_array_equal(np.isnan(loaded), np.isnan(sigma))
+        np.testing.assert_allclose(loaded, sigma, rtol=1e-6)
+
+
 def test_vehicle_map_as_cog_carries_elevation_and_uncertainty(harbour, tmp_path):
     tin, _, _ = harbour
     out = tmp_path / "vehicle.tif"
     assert main(["tan", str(tin), "-o", str(tmp_path / "m.tif"), "--vehicle-map", str(out),
                  "--cell", "10", "-q"]) == 0  # fmt: skip
-    with rasterio.open(out) as src:
+    want = tan_map(read_tin(tin), 10.0)
+    with rasterio.open(out) as src, rasterio.open(tmp_path / "m.tif") as tan:
         assert src.descriptions[:2] == ("elevation", "uncertainty")
         assert src.tags(ns="IMAGE_STRUCTURE")["LAYOUT"] == "COG"
+        assert src.transform == tan.transform and src.shape == tan.shape
+        elevation = src.read(1, masked=True).filled(np.nan)
+        u95 = src.read(2, masked=True).filled(np.nan)
+        sigma = tan.read(BAND_NAMES.index("map_sigma_m") + 1)
+    np.testing.assert_allclose(elevation, want.grid.elevation, rtol=1e-6)
+    np.testing.assert_allclose(u95 / 1.959963984540054, sigma, rtol=1e-6)
+
+
+def test_suitability_as_netcdf_holds_the_classes(harbour, tmp_path):
+    tin, _, _ = harbour
+    classes = tmp_path / "classes.nc"
+    assert main(["tan", str(tin), "-o", str(tmp_path / "m.tif"), "--suitability",
+                 str(classes), "--cell", "10", "-q"]) == 0  # fmt: skip
+    with rasterio.open(classes) as src, rasterio.open(tmp_path / "m.tif") as tan:
+        assert src.transform == tan.transform and src.shape == tan.shape
+        codes = src.read(1, masked=True).filled(np.nan)
+        band = tan.read(BAND_NAMES.index("suitability") + 1)
+    np.testing.assert_array_equal(np.isnan(codes), np.isnan(band))
+    np.testing.assert_array_equal(codes[~np.isnan(band)], band[~np.isnan(band)])
+    assert set(np.unique(band[~np.isnan(band)])) <= {0.0, 1.0, 2.0, 3.0}
 
 
 def test_default_cell_is_the_sensors_resolution(harbour, tmp_path):
