@@ -96,8 +96,13 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", type=Path, default=HERE / "results" / "tan_benchmark.md")
     args = ap.parse_args()
+    # The TIN, three maps and the track points take about a gigabyte: removed at the end.
+    with tempfile.TemporaryDirectory(prefix="tan_bench_") as tmp:
+        return measure(args, Path(tmp))
+
+
+def measure(args: argparse.Namespace, work: Path) -> int:
     load0 = os.getloadavg()[0]
-    work = Path(tempfile.mkdtemp(prefix="tan_bench_"))
     survey = Survey(soundings=[soundings(args.points)], crs=CRS)
     tin, build_s, _ = timed(partial(build_tin, survey, BuildOptions()))
     gpkg = work / "tin.gpkg"
