@@ -97,19 +97,25 @@ def grid(
     bounds: tuple[float, float, float, float] | None = None,
     template: tuple[float, float, float, int, int] | None = None,
     order: str = "1a",
+    triangles: bool = False,
 ) -> Grid:
     """Grid ``tin`` with ``grid_surface``: by cell size (and optional bounds), or on a
-    template's geometry ``(x0, y_top, cell, nx, ny)``."""
+    template's geometry ``(x0, y_top, cell, nx, ny)``; ``triangles`` keeps the owner band
+    (``Grid.triangle``)."""
     from tin_refine.products.grid import grid_surface
 
     model = UncertaintyModel(order=order)
     if template is None:
-        return grid_surface(tin, cell, bounds=bounds, model=model)
+        return grid_surface(tin, cell, bounds=bounds, model=model, triangles=triangles)
     x0, y_top, cell, nx, ny = template
     # The same grid by its bounds; a cell is computed from the origin and its own index
     # alone, so an extra column or row from rounding is cut off without changing any cell.
     out = grid_surface(
-        tin, cell, bounds=(x0, y_top - ny * cell, x0 + nx * cell, y_top), model=model
+        tin,
+        cell,
+        bounds=(x0, y_top - ny * cell, x0 + nx * cell, y_top),
+        model=model,
+        triangles=triangles,
     )
     if out.nx < nx or out.ny < ny:
         raise InputError(f"the template's grid ({nx} x {ny}) could not be reproduced")
@@ -120,6 +126,7 @@ def grid(
         elevation=np.ascontiguousarray(out.elevation[:ny, :nx]),
         uncertainty=np.ascontiguousarray(out.uncertainty[:ny, :nx]),
         flag=np.ascontiguousarray(out.flag[:ny, :nx]),
+        triangle=None if out.triangle is None else np.ascontiguousarray(out.triangle[:ny, :nx]),
     )
 
 
@@ -152,6 +159,27 @@ def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
     the CRS as WKT (default: ``g.crs`` as GDAL reads it)."""
     from tin_refine.products.rasters import sign_tags
 
+    tags = {"AREA_OR_POINT": "Area", **sign_tags(g)}
+    _atomic(path, lambda tmp: _write(g, tmp, tags, crs_wkt))
+
+
+def write_bands(
+    g: Grid,
+    path: str,
+    bands: list[tuple[str, str, np.ndarray]],
+    tags: dict[str, str],
+    crs_wkt: str | None = None,
+    band_tags: list[dict[str, str]] | None = None,
+) -> None:
+    """float32 ``bands`` ``(name, unit, array)`` on the grid of ``g`` as a GeoTIFF at
+    ``path`` (replaced if it exists), atomically, with the DEM's creation options;
+    ``band_tags``: metadata items of each band."""
+    _atomic(path, lambda tmp: _write_bands(g, tmp, bands, tags, crs_wkt, band_tags))
+
+
+def _atomic(path: str, write) -> None:
+    """``write(tmp)`` a file beside ``path``, then rename it onto ``path``; on any error
+    nothing is left."""
     target = Path(path)
     check_destination(str(target))
     fd, name = tempfile.mkstemp(
@@ -161,7 +189,7 @@ def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
     tmp = Path(name)
     tmp.unlink()  # GDAL creates the file itself
     try:
-        _write(g, tmp, {"AREA_OR_POINT": "Area", **sign_tags(g)}, crs_wkt)
+        write(tmp)
         os.replace(tmp, target)
     finally:
         for leftover in (tmp, tmp.with_name(tmp.name + ".aux.xml")):
@@ -170,16 +198,29 @@ def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
 
 
 def _write(g: Grid, path: Path, tags: dict[str, str], crs_wkt: str | None) -> None:
-    from osgeo import gdal, osr
-
+    """The DEM's three bands."""
     flag = g.flag.astype(np.float32)
     flag[g.flag == FLAG_NODATA] = np.nan
+    bands = list(zip(BAND_NAMES, BAND_UNITS, (g.elevation, g.uncertainty, flag)))
+    _write_bands(g, path, bands, tags, crs_wkt)
+
+
+def _write_bands(
+    g: Grid,
+    path: Path,
+    bands: list[tuple[str, str, np.ndarray]],
+    tags: dict[str, str],
+    crs_wkt: str | None,
+    band_tags: list[dict[str, str]] | None = None,
+) -> None:
+    from osgeo import gdal, osr
+
     ds = None
     gdal.PushErrorHandler("CPLQuietErrorHandler")
     gdal.ErrorReset()
     try:
         driver = gdal.GetDriverByName("GTiff")
-        ds = driver.Create(str(path), g.nx, g.ny, 3, gdal.GDT_Float32, list(GTIFF_OPTIONS))
+        ds = driver.Create(str(path), g.nx, g.ny, len(bands), gdal.GDT_Float32, list(GTIFF_OPTIONS))
         if ds is None:
             raise OutputError(f"{path}: GDAL cannot create it: {gdal.GetLastErrorMsg()}")
         ds.SetGeoTransform(g.geotransform)
@@ -193,14 +234,14 @@ def _write(g: Grid, path: Path, tags: dict[str, str], crs_wkt: str | None) -> No
             ds.SetProjection(wkt)
         for key, value in tags.items():
             ds.SetMetadataItem(key, value)
-        for k, (data, name, unit) in enumerate(
-            zip((g.elevation, g.uncertainty, flag), BAND_NAMES, BAND_UNITS), start=1
-        ):
+        for k, (name, unit, data) in enumerate(bands, start=1):
             band = ds.GetRasterBand(k)
             band.SetNoDataValue(float("nan"))
             band.SetDescription(name)
             if unit:
                 band.SetUnitType(unit)
+            for key, value in (band_tags[k - 1] if band_tags else {}).items():
+                band.SetMetadataItem(key, value)
             if band.WriteArray(np.ascontiguousarray(data, dtype=np.float32)) != 0:
                 raise OutputError(f"{path}: could not write band {k}: {gdal.GetLastErrorMsg()}")
         ds.FlushCache()

@@ -1,6 +1,7 @@
 """The ``tin-refine`` command line.
 
-Subcommands are verbs (``build``, ``batch``, ``grid``, ``info``, ``triangulate``). Data and ``--json``
+Subcommands are verbs (``build``, ``batch``, ``grid``, ``contours``, ``tan``, ``info``,
+``triangulate``). Data and ``--json``
 summaries go to stdout, logs to stderr. Exit codes: 0 ok, 1 failure, 2 usage, 130 SIGINT,
 143 SIGTERM. Every output follows :mod:`tin_refine.io.atomic`: checked before the work,
 locked against other runs, written to a temporary file beside the target, read back, and
@@ -16,7 +17,7 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import TinRefineError
-from . import batch, build, contours, grid, info, signals, triangulate
+from . import batch, build, contours, grid, info, signals, tan, triangulate
 from .common import (
     IO_MODULES,
     CliError,
@@ -37,7 +38,7 @@ def parser() -> argparse.ArgumentParser:
         description="Conforming Delaunay TINs of underwater terrain (ETCM, exact predicates).",
     )
     sub = top.add_subparsers(dest="command", required=True)
-    for module in (build, batch, grid, contours, info, triangulate):
+    for module in (build, batch, grid, contours, tan, info, triangulate):
         module.add_parser(sub)
     return top
 
