@@ -36,25 +36,38 @@
 //! twice the sub-triangle areas, accurate to rounding because differences of nearby UTM
 //! coordinates are exact).
 //!
-//! Distance to the nearest measured vertex. For each owned centre, the plan distance to the
-//! nearest measured vertex (a sounding) among the owning triangle's corners. A triangle with
-//! no measured corner (a sliver between coastline and breakline vertices, say) looks one step
-//! further: at the vertex opposite each of its edges in the neighbouring triangle. If none
-//! of those is measured either, the distance is NaN and the caller decides.
+//! Distance to the nearest sounding. The cells that hold a measured vertex (a sounding;
+//! its square, west and north edges included) are the sites of an exact Euclidean
+//! distance transform of the grid (Felzenszwalb & Huttenlocher's lower envelope of
+//! parabolas, one pass down the columns and one along the rows): every cell gets the
+//! distance from its centre to the nearest site's centre, `r`, in cell units squared
+//! (integers, exact in f32 up to 4 096 cells) and in metres for the `measured_distance`
+//! band. `r` differs from the distance to the sounding itself by at most half a cell
+//! diagonal; soundings outside the grid are not sites.
 //!
-//! Uncertainty and flag (optional bands, see [`Outputs`]), in the same pass and in f32, the
-//! operations in the order `tin_refine/products/grid.py` documents them (so they match a
-//! numpy evaluation of the same formulas bit for bit, up to `hypot`):
+//! Flag: [`FLAG_MEASURED`] where a sounding lies in the cell or in one of its eight
+//! neighbours (`r² ≤ 2` cells²), [`FLAG_EXTRAPOLATED`] where `r` exceeds the model's
+//! `max_distance` (or there is no sounding at all), [`FLAG_INTERPOLATED`] in every other
+//! owned cell, [`FLAG_NODATA`] where no triangle owns the centre.
+//!
+//! Uncertainty (optional bands, see [`Uncertainty`]), in f64 and stored in f32. With the
+//! barycentric weights `λ` of the centre `x` in its triangle, `d_k` the distances from `x`
+//! to the corners and `d_kl` the edge lengths:
 //!
 //! ```text
-//!   U = sqrt(a² + (b·d)² + I²),  d = max(−value, 0),  I = α·ρ·min(1, r/L) + β·r
+//!   σ²(x) = 2 Σ λ_k γ(d_k) − 2 Σ_{k<l} λ_k λ_l γ(d_kl),    γ(0) = 0,
+//!   γ(h)  = c0 + s·b·h^p  (h > 0),  s = +1 for 0 < p < 2, −1 for 2 < p < 4,
+//!   interpolation_uncertainty = k95 · σ(x),
+//!   data = Σ λ_k U_k   (U_k: the vertex's own 95 % uncertainty),
+//!   uncertainty = sqrt(data² + interpolation_uncertainty²).
 //! ```
 //!
-//! with `ρ` the owning triangle's depth range and `L` its longest edge (per-triangle
-//! constants, computed once), `r` the distance above (`L` where that is NaN). The flag is 1
-//! (measured-adjacent) where `r ≤ cell` or a measured vertex lies in the cell's square (west
-//! and north edges included: column `floor((x − x0)/cell)`, row `floor((y_top − y)/cell)`),
-//! 2 (interpolated) in any other owned cell, 0 where no triangle owns the centre.
+//! `σ²` is the variance of the difference between the linear interpolant and a new
+//! measurement at `x`, for a seabed whose increments have the generalised covariance
+//! `−γ` (an intrinsic random function of order 1: linear interpolation reproduces planes,
+//! so a linear trend drops out and `p` may exceed 2). `tin_refine/products/uncertainty.py`
+//! fits `c0`, `b`, `p` and the coverage factor `k95` on the survey's own soundings. Both
+//! uncertainty bands are NaN in extrapolated cells, the elevation is kept.
 //!
 //! Speed. Triangles are bucketed by bands of rows; worker threads take bands from a shared
 //! queue and write only their band's slice of the outputs, so the result does not depend on
@@ -67,8 +80,6 @@
 use std::sync::Mutex;
 
 use crate::predicates::orient2d;
-
-const EMPTY: u32 = u32::MAX;
 
 /// A north-up grid: `nx` columns by `ny` rows of square cells of side `cell`, the top-left
 /// corner of the top-left cell at (`x0`, `y_top`). See the module notes for the centres.
@@ -102,6 +113,19 @@ impl GridSpec {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+
+    /// The cell (row-major index) whose square holds `p`, west and north edges included;
+    /// on the grid's east or south edge, the last column or row.
+    fn cell_of(&self, p: [f64; 2]) -> Option<usize> {
+        let (nx, ny) = (self.nx as f64, self.ny as f64);
+        let col = (p[0] - self.x0) / self.cell;
+        let row = (self.y_top - p[1]) / self.cell;
+        let inside = (0.0..=nx).contains(&col) && (0.0..=ny).contains(&row);
+        inside.then(|| {
+            let (col, row) = (col.floor().min(nx - 1.0), row.floor().min(ny - 1.0));
+            row as usize * self.nx + col as usize
+        })
+    }
 }
 
 /// The element type of the value raster: f32 for products, f64 for tests.
@@ -126,36 +150,88 @@ impl Sample for f64 {
     }
 }
 
-/// Parameters of the uncertainty band (see the module notes): the IHO S-44 coefficients
-/// `a` (metres) and `b`, and the interpolation term's `alpha` and `beta` (per metre).
+/// The seabed's structure function `γ(h) = c0 + s·b·h^p` of the module notes.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Uncertainty {
-    pub a: f64,
-    pub b: f64,
-    pub alpha: f64,
-    pub beta: f64,
+pub struct Structure {
+    /// `c0`, metres²: the variance between soundings at no distance (noise and relief
+    /// below the sounding spacing).
+    pub nugget: f64,
+    /// `b`, metres² per metre^p.
+    pub scale: f64,
+    /// `p`, in (0, 2) or (2, 4).
+    pub exponent: f64,
+}
+
+impl Structure {
+    /// `γ(h)` for `h² = h2 > 0`; `γ(0) = 0`.
+    #[inline]
+    fn at_squared(&self, h2: f64) -> f64 {
+        if h2 > 0.0 {
+            let sign = if self.exponent < 2.0 { 1.0 } else { -1.0 };
+            self.nugget + sign * self.scale * h2.powf(0.5 * self.exponent)
+        } else {
+            0.0
+        }
+    }
+
+    /// Whether the parameters describe a valid model (finite, `c0, b >= 0`, `p` in
+    /// (0, 2) ∪ (2, 4)).
+    pub fn is_valid(&self) -> bool {
+        let p = self.exponent;
+        self.nugget.is_finite()
+            && self.scale.is_finite()
+            && self.nugget >= 0.0
+            && self.scale >= 0.0
+            && p > 0.0
+            && p < 4.0
+            && p != 2.0
+    }
+}
+
+/// The uncertainty bands' model (see the module notes).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Uncertainty<'a> {
+    pub structure: Structure,
+    /// `k95`: the 95 % interpolation uncertainty is `coverage · σ`.
+    pub coverage: f64,
+    /// Cells farther than this (metres) from every sounding are extrapolated.
+    pub max_distance: f64,
+    /// Per vertex, its own 95 % uncertainty (metres, finite, >= 0).
+    pub vertex: &'a [f64],
 }
 
 /// Which bands besides `values` [`grid_tin_with`] fills; the others stay empty vectors.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Outputs {
+pub struct Outputs<'a> {
     pub triangle: bool,
     pub measured_distance: bool,
-    pub uncertainty: Option<Uncertainty>,
+    /// `uncertainty` and `interpolation_uncertainty`.
+    pub uncertainty: Option<Uncertainty<'a>>,
     pub flag: bool,
+    /// Flag cells beyond this distance (metres) from every sounding as extrapolated when
+    /// there is no uncertainty model (which has its own).
+    pub max_distance: Option<f64>,
 }
 
-impl Outputs {
+impl Outputs<'_> {
     /// `values`, `triangle` and `measured_distance`: what [`grid_tin`] returns.
-    pub const KERNEL: Outputs = Outputs {
+    pub const KERNEL: Outputs<'static> = Outputs {
         triangle: true,
         measured_distance: true,
         uncertainty: None,
         flag: false,
+        max_distance: None,
     };
 
     fn needs_distance(&self) -> bool {
         self.measured_distance || self.uncertainty.is_some() || self.flag
+    }
+
+    fn max_distance(&self) -> f64 {
+        self.uncertainty
+            .map(|m| m.max_distance)
+            .or(self.max_distance)
+            .unwrap_or(f64::INFINITY)
     }
 }
 
@@ -163,6 +239,7 @@ impl Outputs {
 pub const FLAG_NODATA: u8 = 0;
 pub const FLAG_MEASURED: u8 = 1;
 pub const FLAG_INTERPOLATED: u8 = 2;
+pub const FLAG_EXTRAPOLATED: u8 = 3;
 
 /// The rasters of [`grid_tin_with`], each `ny × nx` in row-major order (row 0 at the top);
 /// a band not asked for in [`Outputs`] is an empty vector.
@@ -172,40 +249,26 @@ pub struct Raster<T> {
     pub values: Vec<T>,
     /// The owning triangle, -1 where none (i32 so that numpy gets -1 without a copy).
     pub triangle: Vec<i32>,
-    /// Plan distance to the nearest measured vertex (see the module notes); NaN where
-    /// there is no owner or no measured vertex near it.
+    /// Distance from the centre to the nearest cell holding a sounding, metres (see the
+    /// module notes); NaN where there is no owner or no sounding in the grid.
     pub measured_distance: Vec<f32>,
-    /// 95 % uncertainty (see the module notes); NaN where there is no owner.
+    /// Total 95 % uncertainty (see the module notes); NaN where there is no owner or the
+    /// cell is extrapolated.
     pub uncertainty: Vec<f32>,
-    /// [`FLAG_MEASURED`], [`FLAG_INTERPOLATED`] or [`FLAG_NODATA`].
+    /// The interpolation part of it, 95 %; NaN likewise.
+    pub interpolation_uncertainty: Vec<f32>,
+    /// [`FLAG_MEASURED`], [`FLAG_INTERPOLATED`], [`FLAG_EXTRAPOLATED`] or [`FLAG_NODATA`].
     pub flag: Vec<u8>,
 }
 
-/// One triangle made ready for scanning: corners counter-clockwise, which of its edges own
-/// the points of their line, and the measured vertices its distances are taken to.
+/// One triangle made ready for scanning: corners counter-clockwise and which of its edges
+/// own the points of their line.
 #[derive(Debug, Clone, Copy)]
 struct Prepared {
     /// Vertex ids, counter-clockwise; edge `k` runs from `v[k]` to `v[(k + 1) % 3]`.
     v: [u32; 3],
     /// Bit `k` set: a centre on edge `k`'s line (and inside the other two) is inside.
     owns: u8,
-    /// Up to three measured vertices (`EMPTY` for none).
-    near: [u32; 3],
-}
-
-/// Per-triangle constants of the uncertainty band: `alpha·ρ` and `L` (f32, as numpy had them).
-#[derive(Debug, Clone, Copy)]
-struct Terms {
-    alpha_range: f32,
-    longest: f32,
-}
-
-/// The uncertainty band's coefficients in f32.
-#[derive(Debug, Clone, Copy)]
-struct Coefficients {
-    a2: f32,
-    b: f32,
-    beta: f32,
 }
 
 /// Read-only inputs shared by the workers.
@@ -214,12 +277,12 @@ struct Scan<'a> {
     vertices: &'a [[f64; 2]],
     z: &'a [f64],
     prepared: &'a [Prepared],
-    /// Per triangle, when the uncertainty band is asked for (else empty).
-    terms: &'a [Terms],
-    coefficients: Option<Coefficients>,
-    needs_distance: bool,
-    /// The cell size in f32 (the flag's `r ≤ cell`).
-    cell32: f32,
+    /// Per cell, the squared distance to the nearest sounding cell in cells² (empty when
+    /// no distance band is needed).
+    distance2: &'a [f32],
+    uncertainty: Option<Uncertainty<'a>>,
+    /// `max_distance / cell`, squared: beyond it a cell is extrapolated.
+    reach2: f64,
 }
 
 /// Rasterise the TIN (`triangles` indexing `vertices`, one `z` per vertex) onto `spec`:
@@ -249,15 +312,16 @@ pub fn grid_tin<T: Sample>(
 /// machine's available parallelism (at most 8); the output does not depend on it.
 ///
 /// # Panics
-/// If `z` or `measured` differ in length from `vertices`, a triangle refers to a missing
-/// vertex, there are `i32::MAX` triangles or more, or `nx * ny` overflows `usize`.
+/// If `z`, `measured` or the model's vertex uncertainties differ in length from
+/// `vertices`, the model is not valid, a triangle refers to a missing vertex, there are
+/// `i32::MAX` triangles or more, or `nx * ny` overflows `usize`.
 pub fn grid_tin_with<T: Sample>(
     vertices: &[[f64; 2]],
     triangles: &[[u32; 3]],
     z: &[f64],
     measured: &[bool],
     spec: GridSpec,
-    outputs: Outputs,
+    outputs: Outputs<'_>,
     threads: usize,
 ) -> Raster<T> {
     assert_eq!(z.len(), vertices.len(), "one z per vertex");
@@ -266,50 +330,56 @@ pub fn grid_tin_with<T: Sample>(
         vertices.len(),
         "one measured flag per vertex"
     );
+    if let Some(m) = outputs.uncertainty {
+        assert_eq!(m.vertex.len(), vertices.len(), "one uncertainty per vertex");
+        assert!(
+            m.structure.is_valid(),
+            "invalid structure {:?}",
+            m.structure
+        );
+        assert!(
+            m.coverage.is_finite() && m.coverage >= 0.0,
+            "invalid coverage"
+        );
+    }
+    let reach = outputs.max_distance();
+    assert!(reach >= 0.0 || reach.is_nan(), "max distance must be >= 0");
     assert!(triangles.len() < i32::MAX as usize, "too many triangles");
     let cells = spec.nx.checked_mul(spec.ny).expect("grid size overflows");
     let band = |asked: bool| if asked { cells } else { 0 };
+    let with_model = outputs.uncertainty.is_some();
     let mut raster = Raster {
         values: vec![T::NAN; cells],
         triangle: vec![-1; band(outputs.triangle)],
         measured_distance: vec![f32::NAN; band(outputs.measured_distance)],
-        uncertainty: vec![f32::NAN; band(outputs.uncertainty.is_some())],
+        uncertainty: vec![f32::NAN; band(with_model)],
+        interpolation_uncertainty: vec![f32::NAN; band(with_model)],
         flag: vec![FLAG_NODATA; band(outputs.flag)],
     };
     if cells == 0 || triangles.is_empty() {
         return raster;
     }
-    let (prepared, terms) = prepare(
-        vertices,
-        triangles,
-        z,
-        measured,
-        outputs.uncertainty.map(|m| m.alpha as f32),
-    );
+    let prepared = prepare(vertices, triangles);
     let threads = worker_count(threads);
+    let distance2 = if outputs.needs_distance() {
+        distance_transform(&sounding_cells(vertices, measured, &spec), &spec, threads)
+    } else {
+        Vec::new()
+    };
     // Bands of 32 rows: small enough that a west-to-east sweep keeps the band's rows in
     // cache, large enough that few triangles straddle two bands.
     let band_rows = 32.min(spec.ny).max(1);
     let n_bands = spec.ny.div_ceil(band_rows);
     let bands = bucket_by_band(vertices, &prepared, &spec, band_rows);
-    let soundings = if outputs.flag {
-        soundings_by_band(vertices, measured, &spec, band_rows)
-    } else {
-        Buckets::empty(n_bands)
-    };
+    let reach = outputs.max_distance() / spec.cell;
     let scan = Scan {
         spec,
         vertices,
         z,
         prepared: &prepared,
-        terms: &terms,
-        coefficients: outputs.uncertainty.map(|m| Coefficients {
-            a2: (m.a as f32) * (m.a as f32),
-            b: m.b as f32,
-            beta: m.beta as f32,
-        }),
-        needs_distance: outputs.needs_distance(),
-        cell32: spec.cell as f32,
+        distance2: &distance2,
+        uncertainty: outputs.uncertainty,
+        reach2: reach * reach,
     };
     let band_cells = band_rows * spec.nx;
     let jobs: Vec<_> = raster
@@ -318,15 +388,21 @@ pub fn grid_tin_with<T: Sample>(
         .zip(split(&mut raster.triangle, band_cells, n_bands))
         .zip(split(&mut raster.measured_distance, band_cells, n_bands))
         .zip(split(&mut raster.uncertainty, band_cells, n_bands))
+        .zip(split(
+            &mut raster.interpolation_uncertainty,
+            band_cells,
+            n_bands,
+        ))
         .zip(split(&mut raster.flag, band_cells, n_bands))
         .enumerate()
         .map(
-            |(b, ((((values, owner), distance), uncertainty), flag))| BandJob {
+            |(b, (((((values, owner), distance), uncertainty), interpolation), flag))| BandJob {
                 b,
                 values,
                 owner,
                 distance,
                 uncertainty,
+                interpolation,
                 flag,
             },
         )
@@ -351,19 +427,11 @@ pub fn grid_tin_with<T: Sample>(
                 owner,
                 distance: job.distance,
                 uncertainty: job.uncertainty,
+                interpolation: job.interpolation,
                 flag: job.flag,
             };
             for t in scan.west_to_east(bands.of(job.b)) {
                 scan.triangle(t, &mut out);
-            }
-            if let Some(flag) = out.flag.as_deref_mut() {
-                let first = out.row0 * spec.nx;
-                for &cell in soundings.of(job.b) {
-                    let f = &mut flag[cell - first];
-                    if *f != FLAG_NODATA {
-                        *f = FLAG_MEASURED;
-                    }
-                }
             }
         }
     };
@@ -386,6 +454,7 @@ struct BandJob<'o, T> {
     owner: Option<&'o mut [i32]>,
     distance: Option<&'o mut [f32]>,
     uncertainty: Option<&'o mut [f32]>,
+    interpolation: Option<&'o mut [f32]>,
     flag: Option<&'o mut [u8]>,
 }
 
@@ -398,58 +467,127 @@ fn split<U>(v: &mut [U], band_cells: usize, n_bands: usize) -> Vec<Option<&mut [
     }
 }
 
-/// A triangle's `alpha·ρ` and `L` in f32, from f64 differences. `L` is the `hypot` of the
-/// edge with the largest squared length (one `hypot` instead of three; the same edge unless
-/// two lengths agree to rounding, and then so do their `hypot`s).
-#[inline]
-fn terms_of(c: &[[f64; 2]; 3], z: [f64; 3], alpha: f32) -> Terms {
-    let range = z[0].max(z[1]).max(z[2]) - z[0].min(z[1]).min(z[2]);
-    let edges = [0, 1, 2].map(|k| [c[(k + 1) % 3][0] - c[k][0], c[(k + 1) % 3][1] - c[k][1]]);
-    let squared = edges.map(|e| e[0] * e[0] + e[1] * e[1]);
-    let k = if squared[0] >= squared[1] { 0 } else { 1 };
-    let k = if squared[2] > squared[k] { 2 } else { k };
-    Terms {
-        alpha_range: alpha * range as f32,
-        longest: edges[k][0].hypot(edges[k][1]) as f32,
-    }
-}
-
-/// The cells (row-major index) holding a measured vertex, grouped by band of rows.
-fn soundings_by_band(
-    vertices: &[[f64; 2]],
-    measured: &[bool],
-    spec: &GridSpec,
-    band_rows: usize,
-) -> Buckets<usize> {
-    let n_bands = spec.ny.div_ceil(band_rows);
-    let cells: Vec<(usize, usize)> = vertices
+/// The cells (row-major index) holding a measured vertex.
+fn sounding_cells(vertices: &[[f64; 2]], measured: &[bool], spec: &GridSpec) -> Vec<usize> {
+    vertices
         .iter()
         .zip(measured)
         .filter(|&(_, &m)| m)
-        .filter_map(|(p, _)| {
-            let col = ((p[0] - spec.x0) / spec.cell).floor();
-            let row = ((spec.y_top - p[1]) / spec.cell).floor();
-            let inside = col >= 0.0 && col < spec.nx as f64 && row >= 0.0 && row < spec.ny as f64;
-            inside.then(|| {
-                let (col, row) = (col as usize, row as usize);
-                (row / band_rows, row * spec.nx + col)
-            })
-        })
-        .collect();
-    let mut start = vec![0u32; n_bands + 1];
-    for &(b, _) in &cells {
-        start[b + 1] += 1;
+        .filter_map(|(p, _)| spec.cell_of(*p))
+        .collect()
+}
+
+/// Squared distance (cells²) from every cell centre to the nearest of `sites`' centres;
+/// infinity where there is none. Felzenszwalb & Huttenlocher's two passes: the distance
+/// along each column (two sweeps over whole rows, so the reads stay row-major), then per
+/// row the lower envelope of the parabolas `(i − k)² + g(k)²`, rows split among threads.
+fn distance_transform(sites: &[usize], spec: &GridSpec, threads: usize) -> Vec<f32> {
+    let (nx, ny) = (spec.nx, spec.ny);
+    let mut g = vec![f32::INFINITY; nx * ny];
+    for &cell in sites {
+        g[cell] = 0.0;
     }
-    for b in 0..n_bands {
-        start[b + 1] += start[b];
+    for j in 1..ny {
+        let (above, row) = g[(j - 1) * nx..(j + 1) * nx].split_at_mut(nx);
+        for (r, a) in row.iter_mut().zip(above.iter()) {
+            *r = r.min(a + 1.0);
+        }
     }
-    let mut fill = start.clone();
-    let mut items = vec![0usize; cells.len()];
-    for &(b, cell) in &cells {
-        items[fill[b] as usize] = cell;
-        fill[b] += 1;
+    for j in (0..ny.saturating_sub(1)).rev() {
+        let (row, below) = g[j * nx..(j + 2) * nx].split_at_mut(nx);
+        for (r, b) in row.iter_mut().zip(below.iter()) {
+            *r = r.min(b + 1.0);
+        }
     }
-    Buckets { start, items }
+    let rows_per_job = ny.div_ceil(threads.max(1)).max(1);
+    let envelope = |chunk: &mut [f32]| {
+        let mut scratch = Envelope::new(nx);
+        for row in chunk.chunks_mut(nx) {
+            scratch.squared_distances(row);
+        }
+    };
+    if threads <= 1 {
+        envelope(&mut g);
+    } else {
+        std::thread::scope(|s| {
+            for chunk in g.chunks_mut(rows_per_job * nx) {
+                s.spawn(move || envelope(chunk));
+            }
+        });
+    }
+    g
+}
+
+/// Scratch of the 1-D lower envelope of parabolas.
+struct Envelope {
+    /// Squared column distances of the row, as f64.
+    f: Vec<f64>,
+    /// Apexes of the parabolas on the envelope.
+    v: Vec<usize>,
+    /// Where each envelope parabola starts to be the lowest.
+    z: Vec<f64>,
+}
+
+impl Envelope {
+    fn new(n: usize) -> Self {
+        Envelope {
+            f: vec![0.0; n],
+            v: vec![0; n],
+            z: vec![0.0; n + 1],
+        }
+    }
+
+    /// Replaces the column distances `row` by the squared distances to the nearest site.
+    fn squared_distances(&mut self, row: &mut [f32]) {
+        let n = row.len();
+        let mut k = usize::MAX; // index of the last envelope parabola
+        for (q, &g) in row.iter().enumerate() {
+            self.f[q] = f64::from(g) * f64::from(g);
+            if !self.f[q].is_finite() {
+                continue;
+            }
+            let qf = q as f64;
+            loop {
+                if k == usize::MAX {
+                    k = 0;
+                    self.v[0] = q;
+                    self.z[0] = f64::NEG_INFINITY;
+                    self.z[1] = f64::INFINITY;
+                    break;
+                }
+                let p = self.v[k];
+                let pf = p as f64;
+                let s = ((self.f[q] + qf * qf) - (self.f[p] + pf * pf)) / (2.0 * (qf - pf));
+                if s <= self.z[k] {
+                    if k == 0 {
+                        k = usize::MAX;
+                    } else {
+                        k -= 1;
+                    }
+                    continue;
+                }
+                k += 1;
+                self.v[k] = q;
+                self.z[k] = s;
+                self.z[k + 1] = f64::INFINITY;
+                break;
+            }
+        }
+        if k == usize::MAX {
+            row.fill(f32::INFINITY);
+            return;
+        }
+        let mut e = 0;
+        for (q, out) in row.iter_mut().enumerate().take(n) {
+            let qf = q as f64;
+            while self.z[e + 1] < qf {
+                e += 1;
+            }
+            let p = self.v[e];
+            let dx = qf - p as f64;
+            *out = (dx * dx + self.f[p]) as f32;
+        }
+    }
 }
 
 fn worker_count(threads: usize) -> usize {
@@ -469,17 +607,9 @@ fn edge_ends(a: u32, b: u32) -> (u32, u32) {
     }
 }
 
-/// Per triangle: counter-clockwise corners, edge ownership and measured vertices, and with
-/// `alpha` the uncertainty band's constants (else an empty vector).
+/// Per triangle: counter-clockwise corners and edge ownership.
 /// Degenerate triangles get `owns = 0` and are never scanned (see `is_degenerate`).
-fn prepare(
-    vertices: &[[f64; 2]],
-    triangles: &[[u32; 3]],
-    z: &[f64],
-    measured: &[bool],
-    alpha: Option<f32>,
-) -> (Vec<Prepared>, Vec<Terms>) {
-    let mut terms = Vec::with_capacity(if alpha.is_some() { triangles.len() } else { 0 });
+fn prepare(vertices: &[[f64; 2]], triangles: &[[u32; 3]]) -> Vec<Prepared> {
     let mut prepared: Vec<Prepared> = triangles
         .iter()
         .enumerate()
@@ -491,11 +621,7 @@ fn prepare(
                     vertices.len()
                 );
             }
-            let corners = tri.map(|v| vertices[v as usize]);
-            if let Some(alpha) = alpha {
-                terms.push(terms_of(&corners, tri.map(|v| z[v as usize]), alpha));
-            }
-            let [a, b, c] = corners;
+            let [a, b, c] = tri.map(|v| vertices[v as usize]);
             let s = orient2d(a, b, c);
             let v = if s < 0.0 {
                 [tri[0], tri[2], tri[1]]
@@ -505,27 +631,20 @@ fn prepare(
             Prepared {
                 v,
                 owns: if s != 0.0 && !s.is_nan() { 0b1000 } else { 0 },
-                near: [EMPTY; 3],
             }
         })
         .collect();
-    let adjacency = Adjacency::new(vertices.len(), &prepared);
+    let boundary = Boundary::new(vertices.len(), &prepared);
     for (t, slot) in prepared.iter_mut().enumerate() {
         if !is_degenerate(slot) {
-            finish(t, slot, vertices, measured, &adjacency);
+            slot.owns = ownership(t, slot, vertices, &boundary);
         }
     }
-    (prepared, terms)
+    prepared
 }
 
-/// Edge ownership (the tie rule of the module notes) and the measured vertices of `slot`.
-fn finish(
-    t: usize,
-    slot: &mut Prepared,
-    vertices: &[[f64; 2]],
-    measured: &[bool],
-    adjacency: &Adjacency,
-) {
+/// Edge ownership of `slot` (the tie rule of the module notes).
+fn ownership(t: usize, slot: &Prepared, vertices: &[[f64; 2]], boundary: &Boundary) -> u8 {
     let mut owns = 0b1000u8;
     for k in 0..3 {
         let (a, b) = (
@@ -533,24 +652,11 @@ fn finish(
             vertices[slot.v[(k + 1) % 3] as usize],
         );
         let pushed_inside = b[1] < a[1] || (b[1] == a[1] && b[0] > a[0]);
-        if pushed_inside || adjacency.is_boundary(t, k) {
+        if pushed_inside || boundary.is_boundary(t, k) {
             owns |= 1 << k;
         }
     }
-    slot.owns = owns;
-    let has_own = slot.v.iter().any(|&v| measured[v as usize]);
-    let mut n = 0;
-    for k in 0..3 {
-        let candidate = if has_own {
-            Some(slot.v[k])
-        } else {
-            adjacency.opposite(t, k)
-        };
-        if let Some(v) = candidate.filter(|&v| measured[v as usize]) {
-            slot.near[n] = v;
-            n += 1;
-        }
-    }
+    owns
 }
 
 #[inline]
@@ -558,18 +664,15 @@ fn is_degenerate(p: &Prepared) -> bool {
     p.owns & 0b1000 == 0
 }
 
-/// Edge adjacency of the non-degenerate triangles: for each directed edge (triangle `t`,
-/// edge `k`), how many triangles share it and the vertex opposite it across the edge.
-/// Half-edges are grouped by their lower vertex with a counting sort (linear time), then
-/// matched on the higher one inside each small group.
-struct Adjacency {
+/// For each directed edge (triangle `t`, edge `k`) of the non-degenerate triangles, how
+/// many triangles share it. Half-edges are grouped by their lower vertex with a counting
+/// sort (linear time), then matched on the higher one inside each small group.
+struct Boundary {
     /// Per half-edge `3t + k`: the number of half-edges on the same undirected edge.
     multiplicity: Vec<u8>,
-    /// Per half-edge: the opposite vertex in the other triangle when exactly two share it.
-    across: Vec<u32>,
 }
 
-impl Adjacency {
+impl Boundary {
     fn new(n_vertices: usize, prepared: &[Prepared]) -> Self {
         let halves = 3 * prepared.len();
         let ends = |h: usize| {
@@ -593,7 +696,6 @@ impl Adjacency {
             fill[lo as usize] += 1;
         }
         let mut multiplicity = vec![0u8; halves];
-        let mut across = vec![EMPTY; halves];
         for v in 0..n_vertices {
             let group = &mut grouped[start[v] as usize..start[v + 1] as usize];
             group.sort_unstable();
@@ -601,45 +703,25 @@ impl Adjacency {
                 for &(_, h) in run {
                     multiplicity[h as usize] = run.len().min(255) as u8;
                 }
-                if let [(_, g), (_, h)] = *run {
-                    let opposite = |x: u32| prepared[x as usize / 3].v[(x as usize % 3 + 2) % 3];
-                    across[g as usize] = opposite(h);
-                    across[h as usize] = opposite(g);
-                }
             }
         }
-        Adjacency {
-            multiplicity,
-            across,
-        }
+        Boundary { multiplicity }
     }
 
     fn is_boundary(&self, t: usize, k: usize) -> bool {
         self.multiplicity[3 * t + k] == 1
     }
-
-    fn opposite(&self, t: usize, k: usize) -> Option<u32> {
-        Some(self.across[3 * t + k]).filter(|&v| v != EMPTY)
-    }
 }
 
-/// Items per band of rows, in increasing order (compressed rows): triangle ids, or the
-/// cells that hold a sounding.
-struct Buckets<I = u32> {
+/// Triangle ids per band of rows, in increasing order (compressed rows).
+struct Buckets {
     start: Vec<u32>,
-    items: Vec<I>,
+    items: Vec<u32>,
 }
 
-impl<I> Buckets<I> {
-    fn of(&self, band: usize) -> &[I] {
+impl Buckets {
+    fn of(&self, band: usize) -> &[u32] {
         &self.items[self.start[band] as usize..self.start[band + 1] as usize]
-    }
-
-    fn empty(n_bands: usize) -> Self {
-        Buckets {
-            start: vec![0; n_bands + 1],
-            items: Vec::new(),
-        }
     }
 }
 
@@ -715,6 +797,7 @@ struct BandOut<'o, T> {
     owner: &'o mut [i32],
     distance: Option<&'o mut [f32]>,
     uncertainty: Option<&'o mut [f32]>,
+    interpolation: Option<&'o mut [f32]>,
     flag: Option<&'o mut [u8]>,
 }
 
@@ -737,6 +820,61 @@ fn row_extent(c: &[[f64; 2]; 3], y: f64) -> Option<(f64, f64)> {
         }
     }
     (lo <= hi).then_some((lo, hi))
+}
+
+/// A triangle's constants for the uncertainty bands: its barycentric map, the structure
+/// function on its edges and its corners' own uncertainties.
+struct TriangleModel {
+    corners: [[f64; 2]; 3],
+    /// `λ1 = (a1·dx + b1·dy)`, `λ2 = (a2·dx + b2·dy)` from corner 0.
+    inverse: [f64; 4],
+    /// `γ(d_01)`, `γ(d_12)`, `γ(d_20)`.
+    edges: [f64; 3],
+    own: [f64; 3],
+}
+
+impl TriangleModel {
+    fn new(c: &[[f64; 2]; 3], v: [u32; 3], m: &Uncertainty<'_>) -> Self {
+        let e1 = [c[1][0] - c[0][0], c[1][1] - c[0][1]];
+        let e2 = [c[2][0] - c[0][0], c[2][1] - c[0][1]];
+        let det = e1[0] * e2[1] - e1[1] * e2[0];
+        let squared = |a: [f64; 2], b: [f64; 2]| {
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            dx * dx + dy * dy
+        };
+        TriangleModel {
+            corners: *c,
+            inverse: [e2[1] / det, -e2[0] / det, -e1[1] / det, e1[0] / det],
+            edges: [
+                m.structure.at_squared(squared(c[0], c[1])),
+                m.structure.at_squared(squared(c[1], c[2])),
+                m.structure.at_squared(squared(c[2], c[0])),
+            ],
+            own: v.map(|v| m.vertex[v as usize]),
+        }
+    }
+
+    /// `(data, σ²)` at `q` (module notes).
+    #[inline]
+    fn at(&self, q: [f64; 2], structure: &Structure) -> (f64, f64) {
+        let c = &self.corners;
+        let (dx, dy) = (q[0] - c[0][0], q[1] - c[0][1]);
+        let l1 = (self.inverse[0] * dx + self.inverse[1] * dy).clamp(0.0, 1.0);
+        let l2 = (self.inverse[2] * dx + self.inverse[3] * dy).clamp(0.0, 1.0 - l1);
+        let l = [1.0 - l1 - l2, l1, l2];
+        let mut variance = 0.0;
+        let mut data = 0.0;
+        for k in 0..3 {
+            let (ex, ey) = (q[0] - c[k][0], q[1] - c[k][1]);
+            variance += 2.0 * l[k] * structure.at_squared(ex * ex + ey * ey);
+            data += l[k] * self.own[k];
+        }
+        variance -= 2.0
+            * (l[0] * l[1] * self.edges[0]
+                + l[1] * l[2] * self.edges[1]
+                + l[2] * l[0] * self.edges[2]);
+        (data, variance.max(0.0))
+    }
 }
 
 impl Scan<'_> {
@@ -767,9 +905,10 @@ impl Scan<'_> {
             return;
         };
         let plane = Plane::new(&c, p.v.map(|v| self.z[v as usize]));
+        let model = self.uncertainty.map(|m| TriangleModel::new(&c, p.v, &m));
         let band_end = out.row0 + out.values.len() / spec.nx;
         for j in j0.max(out.row0)..=j1.min(band_end - 1) {
-            self.row(t, &c, &plane, j, out);
+            self.row(t, &c, &plane, model.as_ref(), j, out);
         }
     }
 
@@ -783,6 +922,7 @@ impl Scan<'_> {
         t: u32,
         c: &[[f64; 2]; 3],
         plane: &Plane,
+        model: Option<&TriangleModel>,
         j: usize,
         out: &mut BandOut<'_, T>,
     ) {
@@ -803,6 +943,7 @@ impl Scan<'_> {
         let hi = (lo..=i1).rev().find(|&i| test(i).is_some()).unwrap_or(lo);
         let along_edge = (0..3).any(|k| c[k][1] == y && c[(k + 1) % 3][1] == y);
         let row = (j - out.row0) * spec.nx;
+        let first = out.row0 * spec.nx;
         let base = plane.at_row(y);
         for i in lo..=hi {
             let cell = row + i;
@@ -822,23 +963,41 @@ impl Scan<'_> {
             };
             out.owner[cell] = t as i32;
             out.values[cell] = T::from_f64(value);
-            if !self.needs_distance {
+            if self.distance2.is_empty() {
                 continue;
             }
-            let r = self.measured_distance(p, q);
+            let r2 = f64::from(self.distance2[first + cell]);
+            // An infinite r² (no sounding in the grid) is beyond any reach; a NaN reach
+            // (refused by the callers) would extrapolate everything.
+            let extrapolated = !matches!(
+                r2.partial_cmp(&self.reach2),
+                Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+            );
             if let Some(distance) = out.distance.as_deref_mut() {
-                distance[cell] = r;
+                distance[cell] = if r2.is_finite() {
+                    (r2.sqrt() * spec.cell) as f32
+                } else {
+                    f32::NAN
+                };
             }
             if let Some(flag) = out.flag.as_deref_mut() {
-                // NaN (no measured vertex near) compares false: interpolated.
-                flag[cell] = if r <= self.cell32 {
+                flag[cell] = if r2 <= 2.0 {
                     FLAG_MEASURED
+                } else if extrapolated {
+                    FLAG_EXTRAPOLATED
                 } else {
                     FLAG_INTERPOLATED
                 };
             }
-            if let (Some(u), Some(k)) = (out.uncertainty.as_deref_mut(), self.coefficients) {
-                u[cell] = uncertainty(k, self.terms[t as usize], value as f32, r);
+            if let (Some(m), Some(tm), false) = (self.uncertainty, model, extrapolated) {
+                let (data, variance) = tm.at(q, &m.structure);
+                let interpolation = m.coverage * variance.sqrt();
+                if let Some(u) = out.uncertainty.as_deref_mut() {
+                    u[cell] = data.hypot(interpolation) as f32;
+                }
+                if let Some(u) = out.interpolation.as_deref_mut() {
+                    u[cell] = interpolation as f32;
+                }
             }
         }
     }
@@ -869,36 +1028,6 @@ impl Scan<'_> {
         let s = ((q[0] - a[0]) * e[0] + (q[1] - a[1]) * e[1]) / (e[0] * e[0] + e[1] * e[1]);
         za + s.clamp(0.0, 1.0) * (zb - za)
     }
-
-    #[inline]
-    fn measured_distance(&self, p: &Prepared, q: [f64; 2]) -> f32 {
-        // Squared distances and one square root: `hypot` per corner cost more than the
-        // three exact orientations.
-        let mut best = f64::INFINITY;
-        for &v in p.near.iter().filter(|&&v| v != EMPTY) {
-            let m = self.vertices[v as usize];
-            let (dx, dy) = (m[0] - q[0], m[1] - q[1]);
-            best = best.min(dx * dx + dy * dy);
-        }
-        if best.is_finite() {
-            best.sqrt() as f32
-        } else {
-            f32::NAN
-        }
-    }
-}
-
-/// The 95 % uncertainty of the module notes at a cell of elevation `value` and distance `r`
-/// (NaN: no measured vertex near, `r = L`), in f32 and in the order numpy evaluated it.
-#[inline]
-fn uncertainty(k: Coefficients, terms: Terms, value: f32, r: f32) -> f32 {
-    let r = if r.is_nan() { terms.longest } else { r };
-    let reach = (r / terms.longest.max(1e-30)).min(1.0);
-    let interp = terms.alpha_range * reach + k.beta * r;
-    let depth = (-value).max(0.0);
-    let bd = k.b * depth;
-    let tvu2 = k.a2 + bd * bd;
-    (tvu2 + interp * interp).sqrt()
 }
 
 /// The triangle's plane in a frame at its first corner (differences of nearby UTM
@@ -1077,34 +1206,6 @@ mod test {
     }
 
     #[test]
-    fn distance_falls_back_to_neighbours_then_nan() {
-        // Two triangles sharing edge 1-2; only vertex 3 (across it from vertex 0) is measured.
-        let vertices = [[0.0, 0.0], [4.0, 0.0], [0.0, 4.0], [4.0, 4.0], [9.0, 9.0]];
-        let triangles = [[0, 1, 2], [1, 3, 2]];
-        let z = [0.0; 5];
-        let spec = GridSpec {
-            x0: 0.0,
-            y_top: 4.0,
-            cell: 1.0,
-            nx: 4,
-            ny: 4,
-        };
-        let measured = [false, false, false, true, false];
-        let r: Raster<f64> = grid_tin(&vertices, &triangles, &z, &measured, spec, 1);
-        for j in 0..4 {
-            for i in 0..4 {
-                let q = [spec.centre_x(i), spec.centre_y(j)];
-                let want = (4.0 - q[0]).hypot(4.0 - q[1]) as f32;
-                assert_eq!(r.measured_distance[j * 4 + i], want);
-            }
-        }
-        let none = [false; 5];
-        let r: Raster<f64> = grid_tin(&vertices, &triangles, &z, &none, spec, 1);
-        assert!(r.measured_distance.iter().all(|d| d.is_nan()));
-        assert!(r.triangle.iter().all(|&t| t >= 0));
-    }
-
-    #[test]
     fn clockwise_and_degenerate_triangles() {
         let vertices = [[0.0, 0.0], [2.0, 0.0], [0.0, 2.0], [1.0, 1.0]];
         // Clockwise, then a zero-area one on the hypotenuse.
@@ -1153,56 +1254,159 @@ mod test {
                 (vertices, triangles, z)
             })
     }
+    /// Squared distance (cells²) from every cell centre to the nearest sounding cell's
+    /// centre, by brute force.
+    fn brute_distance2(vertices: &[[f64; 2]], measured: &[bool], spec: GridSpec) -> Vec<f64> {
+        let sites: Vec<(usize, usize)> = sounding_cells(vertices, measured, &spec)
+            .into_iter()
+            .map(|c| (c % spec.nx, c / spec.nx))
+            .collect();
+        (0..spec.len())
+            .map(|k| {
+                let (i, j) = (k % spec.nx, k / spec.nx);
+                sites
+                    .iter()
+                    .map(|&(si, sj)| {
+                        let (di, dj) = (i as f64 - si as f64, j as f64 - sj as f64);
+                        di * di + dj * dj
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect()
+    }
 
-    /// The uncertainty and flag of the module notes from the kernel bands, evaluated
-    /// separately (as the numpy implementation did).
-    fn reference_bands(
+    /// The uncertainty bands of the module notes at `q` in triangle `tri`, evaluated
+    /// directly (barycentric weights from the exact-coordinate formula).
+    fn reference_uncertainty(
         vertices: &[[f64; 2]],
-        triangles: &[[u32; 3]],
-        z: &[f64],
-        measured: &[bool],
-        spec: GridSpec,
-        model: Uncertainty,
-        kernel: &Raster<f32>,
-    ) -> (Vec<f32>, Vec<u8>) {
-        let cells = spec.len();
-        let (mut u, mut f) = (vec![f32::NAN; cells], vec![FLAG_NODATA; cells]);
-        for k in 0..cells {
-            let Ok(t) = usize::try_from(kernel.triangle[k]) else {
-                continue;
-            };
-            let tri = triangles[t];
-            let zs = tri.map(|v| z[v as usize]);
-            let range = (zs.iter().copied().fold(f64::MIN, f64::max)
-                - zs.iter().copied().fold(f64::MAX, f64::min)) as f32;
-            let c = tri.map(|v| vertices[v as usize]);
-            let longest = (0..3)
-                .map(|e| (c[(e + 1) % 3][0] - c[e][0]).hypot(c[(e + 1) % 3][1] - c[e][1]))
-                .fold(0.0, f64::max) as f32;
-            let d = kernel.measured_distance[k];
-            let r = if d.is_nan() { longest } else { d };
-            let reach = (r / longest.max(1e-30)).min(1.0);
-            let interp = model.alpha as f32 * range * reach + model.beta as f32 * r;
-            let depth = (-kernel.values[k]).max(0.0);
-            let tvu2 = (model.a as f32).powi(2) + (model.b as f32 * depth).powi(2);
-            u[k] = (tvu2 + interp * interp).sqrt();
-            f[k] = if d <= spec.cell as f32 {
-                FLAG_MEASURED
+        tri: [u32; 3],
+        q: [f64; 2],
+        model: &Uncertainty<'_>,
+    ) -> (f64, f64) {
+        let c = tri.map(|v| vertices[v as usize]);
+        let lam1 = barycentric(c, [0.0, 1.0, 0.0], q).clamp(0.0, 1.0);
+        let lam2 = barycentric(c, [0.0, 0.0, 1.0], q).clamp(0.0, 1.0 - lam1);
+        let lam = [1.0 - lam1 - lam2, lam1, lam2];
+        let s = &model.structure;
+        let gamma = |a: [f64; 2], b: [f64; 2]| {
+            let h = (a[0] - b[0]).hypot(a[1] - b[1]);
+            if h == 0.0 {
+                0.0
+            } else if s.exponent < 2.0 {
+                s.nugget + s.scale * h.powf(s.exponent)
             } else {
-                FLAG_INTERPOLATED
-            };
-        }
-        for (p, _) in vertices.iter().zip(measured).filter(|(_, &m)| m) {
-            let col = ((p[0] - spec.x0) / spec.cell).floor();
-            let row = ((spec.y_top - p[1]) / spec.cell).floor();
-            if col >= 0.0 && row >= 0.0 && col < spec.nx as f64 && row < spec.ny as f64 {
-                let k = row as usize * spec.nx + col as usize;
-                if f[k] != FLAG_NODATA {
-                    f[k] = FLAG_MEASURED;
+                s.nugget - s.scale * h.powf(s.exponent)
+            }
+        };
+        let mut var = 0.0;
+        let mut data = 0.0;
+        for k in 0..3 {
+            var += 2.0 * lam[k] * gamma(q, c[k]);
+            data += lam[k] * model.vertex[tri[k] as usize];
+            for l in 0..3 {
+                if l != k {
+                    var -= lam[k] * lam[l] * gamma(c[k], c[l]);
                 }
             }
         }
-        (u, f)
+        let interp = model.coverage * var.max(0.0).sqrt();
+        (data.hypot(interp), interp)
+    }
+
+    #[test]
+    fn distance_is_to_the_nearest_sounding_cell_and_flags_follow_it() {
+        // A 12 m square of two triangles, 1 m cells; one sounding at (2.5, 2.5) (cell
+        // column 2, row 9), the other corners not measured.
+        let vertices = [
+            [0.0, 0.0],
+            [12.0, 0.0],
+            [12.0, 12.0],
+            [0.0, 12.0],
+            [2.5, 2.5],
+        ];
+        let triangles = [[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]];
+        let z = [-1.0, -2.0, -3.0, -4.0, -5.0];
+        let measured = [false, false, false, false, true];
+        let spec = GridSpec {
+            x0: 0.0,
+            y_top: 12.0,
+            cell: 1.0,
+            nx: 12,
+            ny: 12,
+        };
+        let outputs = Outputs {
+            flag: true,
+            max_distance: Some(6.0),
+            ..Outputs::KERNEL
+        };
+        let r: Raster<f64> = grid_tin_with(&vertices, &triangles, &z, &measured, spec, outputs, 1);
+        for j in 0..12 {
+            for i in 0..12 {
+                let k = j * 12 + i;
+                let (di, dj) = (i as f64 - 2.0, j as f64 - 9.0);
+                let d2 = di * di + dj * dj;
+                assert_eq!(r.measured_distance[k], d2.sqrt() as f32, "cell {i} {j}");
+                let want = if d2 <= 2.0 {
+                    FLAG_MEASURED
+                } else if d2 > 36.0 {
+                    FLAG_EXTRAPOLATED
+                } else {
+                    FLAG_INTERPOLATED
+                };
+                assert_eq!(r.flag[k], want, "cell {i} {j}");
+            }
+        }
+        // No sounding at all: no distance, every cell extrapolated.
+        let none = [false; 5];
+        let r: Raster<f64> = grid_tin_with(&vertices, &triangles, &z, &none, spec, outputs, 1);
+        assert!(r.measured_distance.iter().all(|d| d.is_nan()));
+        assert!(r.flag.iter().all(|&f| f == FLAG_EXTRAPOLATED));
+    }
+
+    #[test]
+    fn uncertainty_is_the_sounding_own_at_a_sounding_and_nan_when_extrapolated() {
+        let (vertices, triangles) = lattice(4, 4.0, [500_000.0, 4_000_000.0]);
+        let z: Vec<f64> = (0..vertices.len())
+            .map(|v| -10.0 - v as f64 * 0.1)
+            .collect();
+        let own: Vec<f64> = (0..vertices.len()).map(|v| 0.2 + 0.01 * v as f64).collect();
+        // Only the south-west corner vertex is a sounding.
+        let measured: Vec<bool> = (0..vertices.len()).map(|v| v == 0).collect();
+        let model = Uncertainty {
+            structure: Structure {
+                nugget: 0.01,
+                scale: 0.02,
+                exponent: 1.2,
+            },
+            coverage: 2.0,
+            max_distance: 9.0,
+            vertex: &own,
+        };
+        // 2 m cells whose centres fall on the lattice vertices.
+        let spec = GridSpec {
+            x0: 499_999.0,
+            y_top: 4_000_017.0,
+            cell: 2.0,
+            nx: 9,
+            ny: 9,
+        };
+        let all = Outputs {
+            uncertainty: Some(model),
+            flag: true,
+            ..Outputs::KERNEL
+        };
+        let r: Raster<f64> = grid_tin_with(&vertices, &triangles, &z, &measured, spec, all, 2);
+        let sw = 8 * 9; // row 8, column 0: the centre is vertex 0
+        assert_eq!(r.interpolation_uncertainty[sw], 0.0);
+        assert_eq!(r.uncertainty[sw], own[0] as f32);
+        assert_eq!(r.flag[sw], FLAG_MEASURED);
+        for k in 0..spec.len() {
+            let extrapolated = r.measured_distance[k] > 9.0;
+            assert_eq!(r.flag[k] == FLAG_EXTRAPOLATED, extrapolated);
+            assert_eq!(r.uncertainty[k].is_nan(), extrapolated);
+            assert_eq!(r.interpolation_uncertainty[k].is_nan(), extrapolated);
+            assert!(!r.values[k].is_nan());
+        }
     }
 
     #[test]
@@ -1224,16 +1428,21 @@ mod test {
         let r: Raster<f32> = grid_tin_with(&vertices, &triangles, &z, &m, spec, only_flag, 2);
         assert_eq!(r.values.len(), 144);
         assert!(r.triangle.is_empty() && r.measured_distance.is_empty());
-        assert!(r.uncertainty.is_empty());
+        assert!(r.uncertainty.is_empty() && r.interpolation_uncertainty.is_empty());
         assert!(r.flag.iter().all(|&f| f != FLAG_NODATA));
-        // Every vertex is measured, cells are a quarter of a square: r <= cell only near them.
+        // Every vertex is measured, cells are a quarter of a square: some are 2 cells away.
         assert!(r.flag.contains(&FLAG_INTERPOLATED));
+        let own = vec![0.5; 0];
         let all = Outputs {
             uncertainty: Some(Uncertainty {
-                a: 0.5,
-                b: 0.013,
-                alpha: 0.5,
-                beta: 0.01,
+                structure: Structure {
+                    nugget: 0.0,
+                    scale: 0.01,
+                    exponent: 1.0,
+                },
+                coverage: 1.96,
+                max_distance: 10.0,
+                vertex: &own,
             }),
             flag: true,
             ..Outputs::KERNEL
@@ -1243,14 +1452,60 @@ mod test {
         assert!(r.flag.iter().all(|&f| f == FLAG_NODATA));
     }
 
+    #[test]
+    fn a_plane_trend_adds_nothing_to_the_interpolation_variance() {
+        // γ(h) = h² is the structure of a plane with a random tilt: linear interpolation
+        // reproduces planes, so its estimation variance is zero everywhere (the reason
+        // exponents above 2 take the other sign, and why a trend in the soundings does not
+        // inflate the fitted model).
+        let c = [[0.0, 0.0], [7.0, 1.0], [2.0, 5.0]];
+        let s = Structure {
+            nugget: 0.0,
+            scale: 1.0,
+            exponent: 1.999_999_999,
+        };
+        let own = [0.0; 3];
+        let m = Uncertainty {
+            structure: s,
+            coverage: 1.0,
+            max_distance: 1e9,
+            vertex: &own,
+        };
+        let tm = TriangleModel::new(&c, [0, 1, 2], &m);
+        for q in [[3.0, 2.0], [1.0, 1.0], [4.5, 2.5]] {
+            let (_, variance) = tm.at(q, &s);
+            assert!(variance < 1e-6, "{q:?}: {variance}");
+        }
+    }
+
     proptest! {
         #[test]
-        fn uncertainty_and_flag_match_the_separate_evaluation(
+        fn distance_transform_matches_brute_force(
+            nx in 1usize..24,
+            ny in 1usize..24,
+            sites in prop::collection::vec((0.0..1.0f64, 0.0..1.0f64), 0..12),
+            threads in 1usize..4,
+        ) {
+            let spec = GridSpec { x0: 0.0, y_top: ny as f64, cell: 1.0, nx, ny };
+            let vertices: Vec<[f64; 2]> =
+                sites.iter().map(|&(u, v)| [u * nx as f64, v * ny as f64]).collect();
+            let measured = vec![true; vertices.len()];
+            let got = distance_transform(&sounding_cells(&vertices, &measured, &spec), &spec,
+                threads);
+            let want = brute_distance2(&vertices, &measured, spec);
+            for (g, w) in got.iter().zip(&want) {
+                prop_assert_eq!(f64::from(*g), *w);
+            }
+        }
+
+        #[test]
+        fn uncertainty_bands_match_the_direct_evaluation(
             (vertices, triangles, z) in jittered_mesh(),
             threads in 1usize..4,
             measured_mod in 1usize..5,
             cell in prop::sample::select(vec![0.0625, 0.125, 0.3]),
-            model in (0.0..1.0f64, 0.0..0.05f64, 0.0..1.0f64, 0.0..0.1f64),
+            model in (0.0..0.1f64, 0.0..0.1f64, prop::sample::select(vec![0.5, 1.0, 1.7, 2.5, 3.5]),
+                      1.5..2.5f64, 0.5..4.0f64),
         ) {
             let spec = GridSpec {
                 x0: -0.5,
@@ -1261,7 +1516,13 @@ mod test {
             };
             let measured: Vec<bool> =
                 (0..vertices.len()).map(|v| v % measured_mod == 1).collect();
-            let model = Uncertainty { a: model.0, b: model.1, alpha: model.2, beta: model.3 };
+            let own: Vec<f64> = (0..vertices.len()).map(|v| 0.1 + 0.05 * (v % 7) as f64).collect();
+            let model = Uncertainty {
+                structure: Structure { nugget: model.0, scale: model.1, exponent: model.2 },
+                coverage: model.3,
+                max_distance: model.4,
+                vertex: &own,
+            };
             let kernel: Raster<f32> =
                 grid_tin_with(&vertices, &triangles, &z, &measured, spec, Outputs::KERNEL, 1);
             let all = Outputs { uncertainty: Some(model), flag: true, ..Outputs::KERNEL };
@@ -1270,16 +1531,43 @@ mod test {
             let products = Outputs { triangle: false, measured_distance: false, ..all };
             let lean: Raster<f32> =
                 grid_tin_with(&vertices, &triangles, &z, &measured, spec, products, threads);
-            let (u, f) =
-                reference_bands(&vertices, &triangles, &z, &measured, spec, model, &kernel);
             prop_assert_eq!(&r.triangle, &kernel.triangle);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             prop_assert_eq!(bits(&r.values), bits(&kernel.values));
             prop_assert_eq!(bits(&lean.values), bits(&kernel.values));
-            prop_assert_eq!(bits(&r.uncertainty), bits(&u));
-            prop_assert_eq!(bits(&lean.uncertainty), bits(&u));
-            prop_assert_eq!(&r.flag, &f);
-            prop_assert_eq!(&lean.flag, &f);
+            prop_assert_eq!(bits(&lean.uncertainty), bits(&r.uncertainty));
+            prop_assert_eq!(bits(&lean.interpolation_uncertainty),
+                bits(&r.interpolation_uncertainty));
+            prop_assert_eq!(&lean.flag, &r.flag);
+            let d2 = brute_distance2(&vertices, &measured, spec);
+            for (k, &r2) in d2.iter().enumerate() {
+                let Ok(t) = usize::try_from(r.triangle[k]) else {
+                    prop_assert_eq!(r.flag[k], FLAG_NODATA);
+                    prop_assert!(r.uncertainty[k].is_nan());
+                    continue;
+                };
+                // Infinite when there is no sounding: beyond any distance.
+                let extrapolated = r2 * cell * cell > model.max_distance.powi(2);
+                let want_flag = if r2 <= 2.0 {
+                    FLAG_MEASURED
+                } else if extrapolated {
+                    FLAG_EXTRAPOLATED
+                } else {
+                    FLAG_INTERPOLATED
+                };
+                prop_assert_eq!(r.flag[k], want_flag);
+                if extrapolated {
+                    prop_assert!(r.uncertainty[k].is_nan());
+                    prop_assert!(r.interpolation_uncertainty[k].is_nan());
+                    continue;
+                }
+                let q = [spec.centre_x(k % spec.nx), spec.centre_y(k / spec.nx)];
+                let (total, interp) = reference_uncertainty(&vertices, triangles[t], q, &model);
+                let close = |a: f32, b: f64| (f64::from(a) - b).abs() <= 1e-5 * (1.0 + b.abs());
+                prop_assert!(close(r.uncertainty[k], total), "{} vs {}", r.uncertainty[k], total);
+                prop_assert!(close(r.interpolation_uncertainty[k], interp),
+                    "{} vs {}", r.interpolation_uncertainty[k], interp);
+            }
         }
 
         #[test]
