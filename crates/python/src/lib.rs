@@ -440,36 +440,80 @@ fn quality_summary<'py>(
 }
 
 /// The bands `grid_tin` may return, besides `values`.
-const GRID_BANDS: [&str; 4] = ["triangle", "measured_distance", "uncertainty", "flag"];
+const GRID_BANDS: [&str; 5] = [
+    "triangle",
+    "measured_distance",
+    "uncertainty",
+    "interpolation_uncertainty",
+    "flag",
+];
 
-/// `Outputs` from band names and the optional uncertainty model `(a, b, alpha, beta)`.
-fn grid_outputs(
+/// The uncertainty model `(nugget, scale, exponent, coverage, max_distance)` of
+/// `tin_engine::grid` (see its module notes).
+type GridModel = (f64, f64, f64, f64, f64);
+
+/// `Outputs` from band names, the optional model and per-vertex uncertainties.
+fn grid_outputs<'a>(
     bands: &[String],
-    model: Option<(f64, f64, f64, f64)>,
-) -> PyResult<tin_engine::grid::Outputs> {
-    let mut outputs = tin_engine::grid::Outputs::default();
+    model: Option<GridModel>,
+    vertex: Option<&'a [f64]>,
+    max_distance: Option<f64>,
+) -> PyResult<tin_engine::grid::Outputs<'a>> {
+    let mut outputs = tin_engine::grid::Outputs {
+        max_distance,
+        ..Default::default()
+    };
+    if let Some(d) = max_distance {
+        if d < 0.0 || d.is_nan() {
+            return Err(PyValueError::new_err(format!(
+                "max_distance must be >= 0, got {d}"
+            )));
+        }
+    }
     for band in bands {
         match band.as_str() {
             "values" => {}
             "triangle" => outputs.triangle = true,
             "measured_distance" => outputs.measured_distance = true,
             "flag" => outputs.flag = true,
-            "uncertainty" => {
-                let Some((a, b, alpha, beta)) = model else {
+            "uncertainty" | "interpolation_uncertainty" => {
+                let (Some((nugget, scale, exponent, coverage, reach)), Some(vertex)) =
+                    (model, vertex)
+                else {
                     return Err(PyValueError::new_err(
-                        "the uncertainty band needs a model (a, b, alpha, beta)",
+                        "the uncertainty bands need a model (nugget, scale, exponent, coverage, \
+                         max_distance) and vertex_uncertainty",
                     ));
                 };
-                if ![a, b, alpha, beta]
-                    .iter()
-                    .all(|v| v.is_finite() && *v >= 0.0)
+                let structure = tin_engine::grid::Structure {
+                    nugget,
+                    scale,
+                    exponent,
+                };
+                if !structure.is_valid()
+                    || !coverage.is_finite()
+                    || coverage < 0.0
+                    || reach < 0.0
+                    || reach.is_nan()
                 {
                     return Err(PyValueError::new_err(format!(
-                        "the uncertainty model needs finite values >= 0, got {:?}",
-                        (a, b, alpha, beta)
+                        "the uncertainty model needs finite nugget, scale, coverage >= 0, an \
+                         exponent in (0, 2) or (2, 4) and max_distance >= 0, got {:?}",
+                        (nugget, scale, exponent, coverage, reach)
                     )));
                 }
-                outputs.uncertainty = Some(tin_engine::grid::Uncertainty { a, b, alpha, beta });
+                if let Some(bad) = vertex.iter().position(|u| !(u.is_finite() && *u >= 0.0)) {
+                    return Err(PyValueError::new_err(format!(
+                        "vertex_uncertainty[{bad}] = {} is not a finite value >= 0",
+                        vertex[bad]
+                    )));
+                }
+                outputs.uncertainty = Some(tin_engine::grid::Uncertainty {
+                    structure,
+                    coverage,
+                    max_distance: reach,
+                    vertex,
+                });
             }
             other => {
                 return Err(PyValueError::new_err(format!(
@@ -482,13 +526,16 @@ fn grid_outputs(
 }
 
 /// grid_tin(vertices, triangles, z, measured, x0, y_top, cell, nx, ny, threads, bands,
-/// model) -> dict of (ny, nx) arrays: values float32 and the bands asked for (default
-/// triangle int32 (-1 outside), measured_distance float32; also uncertainty float32 with
-/// model = (a, b, alpha, beta), flag uint8), all from one pass.
+/// model, vertex_uncertainty, max_distance) -> dict of (ny, nx) arrays: values float32
+/// and the bands asked for (default triangle int32 (-1 outside), measured_distance
+/// float32; also uncertainty and interpolation_uncertainty float32 with model = (nugget,
+/// scale, exponent, coverage, max_distance) and vertex_uncertainty, flag uint8), all from
+/// one pass.
 #[pyfunction]
 #[pyo3(signature = (
     vertices, triangles, z, measured, x0, y_top, cell, nx, ny, threads=0,
     bands=vec!["triangle".to_owned(), "measured_distance".to_owned()], model=None,
+    vertex_uncertainty=None, max_distance=None,
 ))]
 #[allow(clippy::too_many_arguments)]
 fn grid_tin<'py>(
@@ -504,9 +551,18 @@ fn grid_tin<'py>(
     ny: usize,
     threads: usize,
     bands: Vec<String>,
-    model: Option<(f64, f64, f64, f64)>,
+    model: Option<GridModel>,
+    vertex_uncertainty: Option<PyReadonlyArray1<'py, f64>>,
+    max_distance: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let outputs = grid_outputs(&bands, model)?;
+    let own = match &vertex_uncertainty {
+        Some(u) => Some(
+            u.as_slice()
+                .map_err(|_| PyValueError::new_err("vertex_uncertainty must be C-contiguous"))?,
+        ),
+        None => None,
+    };
+    let outputs = grid_outputs(&bands, model, own, max_distance)?;
     let verts = borrow_rows::<2, f64>(&vertices)?;
     let tris = to_u32_rows::<3>(&triangles, "triangles")?;
     let zs = z
@@ -515,9 +571,11 @@ fn grid_tin<'py>(
     let flags = measured
         .as_slice()
         .map_err(|_| PyValueError::new_err("measured must be C-contiguous"))?;
-    if zs.len() != verts.len() || flags.len() != verts.len() {
+    let own_len = own.map_or(verts.len(), <[f64]>::len);
+    if zs.len() != verts.len() || flags.len() != verts.len() || own_len != verts.len() {
         return Err(PyValueError::new_err(format!(
-            "z and measured need {} values, one per vertex, got {} and {}",
+            "z, measured and vertex_uncertainty need {} values, one per vertex, got {}, {} \
+             and {own_len}",
             verts.len(),
             zs.len(),
             flags.len()
@@ -570,6 +628,12 @@ fn grid_tin<'py>(
     }
     if outputs.uncertainty.is_some() {
         band(&d, "uncertainty", shape, raster.uncertainty)?;
+        band(
+            &d,
+            "interpolation_uncertainty",
+            shape,
+            raster.interpolation_uncertainty,
+        )?;
     }
     if outputs.flag {
         band(&d, "flag", shape, raster.flag)?;
