@@ -13,6 +13,7 @@ import pytest
 from tin_refine import _core, kernels
 from tin_refine.errors import InputError
 from tin_refine.products.grid import (
+    FLAG_EXTRAPOLATED,
     FLAG_INTERPOLATED,
     FLAG_MEASURED,
     FLAG_NODATA,
@@ -20,6 +21,7 @@ from tin_refine.products.grid import (
     UncertaintyModel,
     grid_surface,
 )
+from tin_refine.products.uncertainty import InterpolationModel
 from tin_refine.survey import VERTEX_SOURCES, SurfaceTin
 
 ORIGIN = np.array([370_000.0, 4_250_000.0])  # UTM 18N magnitudes
@@ -214,11 +216,11 @@ def test_grid_surface_geometry_flag_and_uncertainty():
         (y > ORIGIN[1] + 20) & (y < ORIGIN[1] + 40), (x > ORIGIN[0] + 20) & (x < ORIGIN[0] + 40)
     )
     assert not valid[hole].any()
-    # Cells holding a sounding are measured-adjacent; the uncertainty never falls below TVU.
-    a, b = S44_ORDERS["1a"]
-    depth = np.maximum(-grid.elevation[valid], 0)
-    tvu = np.sqrt(a * a + (b * depth) ** 2)
-    assert (grid.uncertainty[valid] >= tvu - 1e-5).all()
+    # Cells holding a sounding are measured-adjacent; the total is at least its
+    # interpolation part, and at least the smallest S-44 allowance of the vertices.
+    a = S44_ORDERS["1a"][0]
+    assert (grid.uncertainty[valid] >= grid.interpolation_uncertainty[valid] - 1e-6).all()
+    assert (grid.uncertainty[valid] >= a - 1e-6).all()
     soundings = tin.vertices[tin.source == 0]
     col = np.floor((soundings[:, 0] - grid.x0) / grid.cell).astype(int)
     row = np.floor((grid.y_top - soundings[:, 1]) / grid.cell).astype(int)
@@ -229,18 +231,56 @@ def test_grid_surface_geometry_flag_and_uncertainty():
     np.testing.assert_array_equal(grid.depth[valid], -grid.elevation[valid])
 
 
-def test_uncertainty_is_tvu_at_a_sounding_and_grows_away_from_it():
+GIVEN = InterpolationModel(nugget=0.01, scale=0.002, exponent=1.3, coverage=2.0, max_distance=25.0)
+
+
+def test_uncertainty_is_the_soundings_own_at_a_sounding_and_grows_away_from_it():
     tin = surface(hole=None, sounding_every=1_000_000)  # vertex 0 only is a sounding
-    grid = grid_surface(tin, 1.0, model=UncertaintyModel(order="special"))
+    model = UncertaintyModel(order="special", interpolation=GIVEN)
+    grid = grid_surface(tin, 1.0, model=model)
     a, b = S44_ORDERS["special"]
-    # The cell whose centre is nearest vertex 0 (the grid's south-west corner).
-    u = grid.uncertainty[-1, 0]
-    d = -grid.elevation[-1, 0]
-    tvu = math.sqrt(a * a + (b * d) ** 2)
-    assert u >= tvu and u == pytest.approx(tvu, abs=0.1)
+    # The cell whose centre is nearest vertex 0 (the grid's south-west corner): its
+    # interpolation part is small, its total about the vertex's S-44 allowance.
+    u, ui = grid.uncertainty[-1, 0], grid.interpolation_uncertainty[-1, 0]
+    tvu = math.sqrt(a * a + (b * -tin.z[0]) ** 2)
+    assert ui < 0.5 and u >= tvu - 0.05
     assert grid.flag[-1, 0] == FLAG_MEASURED
-    far = grid.uncertainty[0, -1]
-    assert far > u + 0.3
+    # Farther than 25 m from the only sounding: extrapolated, no uncertainty.
+    x, y = grid.cell_centres()
+    far = np.hypot(x[None, :] - tin.vertices[0, 0], y[:, None] - tin.vertices[0, 1]) > 27.0
+    assert (grid.flag[far] == FLAG_EXTRAPOLATED).all()
+    assert np.isnan(grid.uncertainty[far]).all() and not np.isnan(grid.elevation[far]).any()
+    near = grid.flag == FLAG_INTERPOLATED
+    assert grid.interpolation_uncertainty[near].max() > ui
+
+
+def test_a_cell_on_a_sounding_has_no_interpolation_uncertainty():
+    tin = surface(hole=None, sounding_every=1)
+    grid = grid_surface(tin, 10.0, bounds=(ORIGIN[0] - 5, ORIGIN[1] - 5, ORIGIN[0] + 65,
+                                           ORIGIN[1] + 65), model=UncertaintyModel(interpolation=GIVEN))  # fmt: skip
+    # Centres on the 10 m lattice vertices: every one is a sounding.
+    assert (grid.interpolation_uncertainty[grid.valid] == 0).all()
+    a, b = S44_ORDERS["1a"]
+    depth = np.maximum(-grid.elevation[grid.valid].astype(np.float64), 0)
+    np.testing.assert_allclose(grid.uncertainty[grid.valid], np.sqrt(a * a + (b * depth) ** 2),
+                               rtol=1e-5)  # fmt: skip
+
+
+def test_stated_uncertainty_replaces_the_allowance():
+    tin = surface(hole=None, sounding_every=1)
+    stated = np.full(tin.n_vertices, np.nan)
+    stated[::3] = 0.05
+    from dataclasses import replace
+
+    tin = replace(tin, uncertainty=stated)
+    grid = grid_surface(tin, 10.0, bounds=(ORIGIN[0] - 5, ORIGIN[1] - 5, ORIGIN[0] + 65,
+                                           ORIGIN[1] + 65), model=UncertaintyModel(interpolation=GIVEN))  # fmt: skip
+    assert (grid.stated_vertices, grid.allowance_vertices) == (17, 32)
+    col = np.rint((tin.vertices[:, 0] - grid.x0) / 10 - 0.5).astype(int)
+    row = np.rint((grid.y_top - tin.vertices[:, 1]) / 10 - 0.5).astype(int)
+    np.testing.assert_allclose(grid.uncertainty[row[::3], col[::3]], 0.05, rtol=1e-6)
+    assert (grid.uncertainty[row[1::3], col[1::3]] >= 0.5 - 1e-6).all()
+    assert "17 vertices with the uncertainty their input states" in grid.describe_uncertainty()
 
 
 @pytest.mark.parametrize(
@@ -266,53 +306,68 @@ def test_bounds_give_the_exact_origin():
     assert grid.shape == (6, 10)
 
 
-# ------------------------------------------- one-pass bands vs the former numpy evaluation
+# ------------------------------------------- one-pass bands vs a separate numpy evaluation
 
 
 def reference_bands(tin: SurfaceTin, grid, model: UncertaintyModel):
-    """The uncertainty and flag as ``grid_surface`` computed them in numpy before the
-    kernel did (from the kernel's ``triangle`` and ``measured_distance`` bands)."""
+    """The uncertainty bands and flag of the module notes evaluated apart in numpy from the
+    kernel's ``triangle`` band: distances to the nearest sounding cell by brute force,
+    barycentric weights by the textbook formula."""
     measured = tin.source == VERTEX_SOURCES.index("sounding")
     raster = kernels.grid_tin(
         tin.vertices, tin.triangles, tin.z, measured, grid.x0, grid.y_top, grid.cell,
         grid.nx, grid.ny,
     )  # fmt: skip
-    elevation, owner, distance = raster["values"], raster["triangle"], raster["measured_distance"]
-    valid = owner >= 0
-    corners_z = tin.z[tin.triangles]
-    depth_range = (corners_z.max(axis=1) - corners_z.min(axis=1)).astype(np.float32)
-    c = tin.vertices[tin.triangles]
-    edges = np.hypot(*(np.roll(c, -1, axis=1) - c).transpose(2, 0, 1))
-    longest = edges.max(axis=1).astype(np.float32)
-    uncertainty = np.full(elevation.shape, np.nan, dtype=np.float32)
-    t, r = owner[valid], distance[valid]
-    length = longest[t]
-    r = np.where(np.isnan(r), length, r)
-    reach = np.minimum(np.float32(1.0), r / np.maximum(length, np.float32(1e-30)))
-    interp = np.float32(model.alpha) * depth_range[t] * reach + np.float32(model.beta) * r
-    depth = np.maximum(-elevation[valid], np.float32(0.0))
-    tvu2 = np.float32(model.a) ** 2 + (np.float32(model.b) * depth) ** 2
-    uncertainty[valid] = np.sqrt(tvu2 + interp * interp)
-    flag = np.where(valid, np.uint8(FLAG_INTERPOLATED), np.uint8(FLAG_NODATA))
-    flag[valid & (distance <= np.float32(grid.cell))] = FLAG_MEASURED
+    elevation, owner = raster["values"], raster["triangle"]
+    m = grid.interpolation
+    a, b = model.a, model.b
+    own = np.where(
+        np.isfinite(tin.uncertainty) if tin.uncertainty is not None else False,
+        tin.uncertainty if tin.uncertainty is not None else 0.0,
+        np.sqrt(a * a + (b * np.maximum(-tin.z, 0)) ** 2),
+    )
     xy = tin.vertices[measured]
-    col = np.floor((xy[:, 0] - grid.x0) / grid.cell)
-    row = np.floor((grid.y_top - xy[:, 1]) / grid.cell)
-    inside = (col >= 0) & (col < grid.nx) & (row >= 0) & (row < grid.ny)
-    col, row = col[inside].astype(np.int64), row[inside].astype(np.int64)
-    hit = flag[row, col] != FLAG_NODATA
-    flag[row[hit], col[hit]] = FLAG_MEASURED
-    return elevation, uncertainty, flag
+    fx = (xy[:, 0] - grid.x0) / grid.cell
+    fy = (grid.y_top - xy[:, 1]) / grid.cell
+    inside = (fx >= 0) & (fx <= grid.nx) & (fy >= 0) & (fy <= grid.ny)
+    col = np.minimum(np.floor(fx), grid.nx - 1)  # the east and south edges are the grid's
+    row = np.minimum(np.floor(fy), grid.ny - 1)
+    sites = np.column_stack([col[inside], row[inside]])
+    jj, ii = np.mgrid[0 : grid.ny, 0 : grid.nx]
+    d2 = np.full(elevation.shape, np.inf)
+    for c, r in sites:
+        d2 = np.minimum(d2, (ii - c) ** 2 + (jj - r) ** 2)
+    valid = owner >= 0
+    extrapolated = valid & ~(d2 * grid.cell**2 <= m.max_distance**2)
+    flag = np.where(valid, np.uint8(FLAG_INTERPOLATED), np.uint8(FLAG_NODATA))
+    flag[extrapolated] = FLAG_EXTRAPOLATED
+    flag[valid & (d2 <= 2)] = FLAG_MEASURED
+    total = np.full(elevation.shape, np.nan)
+    interp = np.full(elevation.shape, np.nan)
+    x, y = grid.cell_centres()
+    for j, i in zip(*np.nonzero(valid & ~extrapolated)):
+        tri = tin.triangles[owner[j, i]]
+        c = tin.vertices[tri]
+        q = np.array([x[i], y[j]])
+        lam1 = min(max(barycentric(c, np.array([0.0, 1, 0]), q), 0.0), 1.0)
+        lam2 = min(max(barycentric(c, np.array([0.0, 0, 1]), q), 0.0), 1.0 - lam1)
+        lam = np.array([1 - lam1 - lam2, lam1, lam2])
+        var = 2 * (lam * m.gamma(np.hypot(*(c - q).T))).sum()
+        for k, n in ((0, 1), (1, 2), (2, 0)):
+            var -= 2 * lam[k] * lam[n] * m.gamma(np.hypot(*(c[k] - c[n])))
+        interp[j, i] = m.coverage * math.sqrt(max(var, 0.0))
+        total[j, i] = math.hypot((lam * own[tri]).sum(), interp[j, i])
+    return elevation, total, interp, flag
 
 
 def assert_matches_reference(tin: SurfaceTin, grid, model: UncertaintyModel) -> None:
-    elevation, uncertainty, flag = reference_bands(tin, grid, model)
+    elevation, total, interp, flag = reference_bands(tin, grid, model)
     np.testing.assert_array_equal(grid.elevation, elevation)
     np.testing.assert_array_equal(grid.flag, flag)
-    np.testing.assert_array_equal(np.isnan(grid.uncertainty), np.isnan(uncertainty))
-    valid = ~np.isnan(uncertainty)
-    diff = np.abs(grid.uncertainty[valid].astype(np.float64) - uncertainty[valid])
-    assert (diff <= 1e-6 * np.abs(uncertainty[valid])).all(), diff.max()
+    for got, want in ((grid.uncertainty, total), (grid.interpolation_uncertainty, interp)):
+        np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+        ok = ~np.isnan(want)
+        np.testing.assert_allclose(got[ok], want[ok], rtol=2e-5, atol=1e-6)
 
 
 def random_tin(seed: int, n: int = 400) -> SurfaceTin:
@@ -338,17 +393,19 @@ def random_tin(seed: int, n: int = 400) -> SurfaceTin:
     )
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", range(4))
 def test_one_pass_bands_match_the_numpy_evaluation_on_random_tins(seed):
-    tin = random_tin(seed)
+    tin = random_tin(seed, n=200)
     order = sorted(S44_ORDERS)[seed % len(S44_ORDERS)]
-    model = UncertaintyModel(order=order, alpha=0.3 + 0.1 * seed, beta=0.005 * seed)
-    for cell, threads in ((4.0, 1), (1.7, 0), (0.5, 2)):
+    given = InterpolationModel(0.01 * seed, 0.003, (0.7, 1.4, 2.5, 3.3)[seed], 1.9 + 0.1 * seed,
+                               20.0 + 10 * seed)  # fmt: skip
+    model = UncertaintyModel(order=order, interpolation=given)
+    for cell, threads in ((4.0, 1), (2.7, 0)):
         grid = grid_surface(tin, cell, model=model, threads=threads)
         assert_matches_reference(tin, grid, model)
     # The fixtures above: a hole and soundings on every other vertex, and a single one.
     for t in (surface(), surface(hole=None, sounding_every=1_000_000)):
-        assert_matches_reference(t, grid_surface(t, 1.0, model=model), model)
+        assert_matches_reference(t, grid_surface(t, 3.0, model=model), model)
 
 
 def test_kernel_bands_are_what_was_asked_for():
@@ -356,15 +413,29 @@ def test_kernel_bands_are_what_was_asked_for():
     z = -np.arange(len(vertices), dtype=np.float64)
     m = np.ones(len(vertices), bool)
     args = (vertices, tris, z, m, ORIGIN[0], ORIGIN[1] + 8.0, 0.5, 16, 16)
-    out = kernels.grid_tin(*args, bands=("uncertainty", "flag"), model=(0.5, 0.013, 0.5, 0.01))
-    assert set(out) == {"values", "uncertainty", "flag"}
+    own = np.full(len(vertices), 0.3)
+    model = (0.01, 0.002, 1.2, 2.0, 10.0)
+    out = kernels.grid_tin(
+        *args, bands=("uncertainty", "flag"), model=model, vertex_uncertainty=own
+    )
+    assert set(out) == {"values", "uncertainty", "interpolation_uncertainty", "flag"}
     assert out["uncertainty"].dtype == np.float32 and out["flag"].dtype == np.uint8
     assert out["flag"].shape == (16, 16) and (out["flag"] != FLAG_NODATA).all()
     assert set(kernels.grid_tin(*args, bands=())) == {"values"}
     assert set(kernels.grid_tin(*args)) == {"values", "triangle", "measured_distance"}
-    with pytest.raises(InputError, match="needs model"):
+    with pytest.raises(InputError, match="need model"):
         kernels.grid_tin(*args, bands=("uncertainty",))
+    with pytest.raises(InputError, match="need vertex_uncertainty"):
+        kernels.grid_tin(*args, bands=("uncertainty",), model=model)
     with pytest.raises(InputError, match="unknown band"):
         kernels.grid_tin(*args, bands=("depth",))
     with pytest.raises(InputError, match="finite numbers"):
-        kernels.grid_tin(*args, bands=("uncertainty",), model=(0.5, -1, 0.5, 0.01))
+        kernels.grid_tin(*args, bands=("uncertainty",), model=(0.5, -1, 0.5, 0.01, 1.0),
+                         vertex_uncertainty=own)  # fmt: skip
+    with pytest.raises(InputError, match="exponent"):
+        kernels.grid_tin(*args, bands=("uncertainty",), model=(0.5, 1, 2.0, 2.0, 1.0),
+                         vertex_uncertainty=own)  # fmt: skip
+    bad = own.copy()
+    bad[3] = np.nan
+    with pytest.raises(InputError, match=r"vertex_uncertainty\[3\]"):
+        kernels.grid_tin(*args, bands=("uncertainty",), model=model, vertex_uncertainty=bad)

@@ -44,17 +44,20 @@ def test_geotiff_reads_back(grid, tmp_path, fmt, name):
     out = tmp_path / name
     assert write_grid(grid, out, format=fmt) == [out]
     with rasterio.open(out) as src:
-        assert src.count == 3 and src.dtypes == ("float32",) * 3
+        assert src.count == 4 and src.dtypes == ("float32",) * 4
         assert epsg_of(src.crs) == 32618
         assert tuple(src.transform)[:6] == (2.0, 0.0, ORIGIN[0], 0.0, -2.0, ORIGIN[1] + 60.0)
         assert np.isnan(src.nodata)
         tags = src.tags()
         assert tags["AREA_OR_POINT"] == "Area"
         assert tags["Z_POSITIVE"] == "up" and tags["VERTICAL_DATUM"] == "MLLW"
-        assert src.descriptions == ("elevation", "uncertainty", "flag")
-        if fmt == "cog":
-            assert src.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
-        elevation, uncertainty, flag = src.read()
+        assert src.descriptions == (
+            "elevation", "uncertainty", "flag", "interpolation_uncertainty"
+        )  # fmt: skip
+        layout = src.tags(ns="IMAGE_STRUCTURE").get("LAYOUT")
+        assert (layout == "COG") == (fmt == "cog")
+        elevation, uncertainty, flag, interpolation = src.read()
+    np.testing.assert_array_equal(interpolation, grid.interpolation_uncertainty)
     np.testing.assert_array_equal(elevation, grid.elevation)  # positive up, bit for bit
     assert np.nanmax(elevation) < 0  # all under water in this surface
     np.testing.assert_array_equal(uncertainty, grid.uncertainty)
@@ -74,7 +77,7 @@ def test_bag_reads_back(grid, tmp_path):
         assert src.descriptions == ("elevation", "uncertainty")
         elevation, uncertainty = src.read()
         xml = src.tags(ns="xml:BAG")["xml:BAG"]
-    valid = grid.valid
+    valid = grid.assessed
     np.testing.assert_array_equal(elevation[valid], grid.elevation[valid])  # positive up
     assert (elevation[~valid] == 1_000_000.0).all()
     np.testing.assert_array_equal(uncertainty[valid], grid.uncertainty[valid])
@@ -101,12 +104,12 @@ def test_s102_reads_back(grid, tmp_path):
         ]
         table = f["QualityOfBathymetryCoverage/featureAttributeTable"][...]
     north_up = values[::-1]
-    valid = grid.valid
+    valid = grid.assessed
     np.testing.assert_array_equal(north_up["depth"][valid], -grid.elevation[valid])
     assert (north_up["depth"][valid] > 0).all()  # depth positive down
     assert (north_up["depth"][~valid] == 1_000_000.0).all()
     assert (north_up["uncertainty"][~valid] == 1_000_000.0).all()
-    np.testing.assert_array_equal(quality[::-1], grid.flag)
+    np.testing.assert_array_equal(quality[::-1], np.where(valid, grid.flag, 0))
     assert set(table["id"]) == {1, 2}
     # GDAL's own S-102 reader agrees on CRS, geotransform, fill value and sign.
     with rasterio.open(out) as src:
@@ -131,7 +134,7 @@ def test_s102_refuses_a_non_utm_crs_and_unknown_datum(grid, tmp_path):
 def test_netcdf_reads_back_with_std(grid, tmp_path):
     out = tmp_path / "g.nc"
     assert write_grid(grid, out) == [out, std_path(out)]
-    for path, want in ((out, grid.elevation), (std_path(out), grid.std)):
+    for path, want in ((f"NETCDF:{out}:z", grid.elevation), (std_path(out), grid.std)):
         with rasterio.open(path) as src:
             assert epsg_of(src.crs) == 32618
             assert tuple(src.transform)[:6] == (2.0, 0.0, grid.x0, 0.0, -2.0, grid.y_top)
@@ -222,7 +225,7 @@ def test_harbour_grid_matches_the_numpy_evaluation(harbour_tin):
 
     tin = read_tin(harbour_tin[0])
     assert (tin.source == 0).any()
-    for cell, model in ((5.0, UncertaintyModel()), (2.0, UncertaintyModel("special", 0.7, 0.02))):
+    for cell, model in ((25.0, UncertaintyModel()), (40.0, UncertaintyModel("special"))):
         assert_matches_reference(tin, grid_surface(tin, cell, model=model), model)
 
 
@@ -254,6 +257,8 @@ def test_cli_grid_each_format(harbour_tin, name):
     r = cli("grid", str(tin), "-o", str(target), "--cell", "5", "--json", "-q")
     assert r.returncode == 0, r.stderr
     assert target.exists()
+    if name.endswith(".nc"):
+        target = f"NETCDF:{target}:z"
     with rasterio.open(target) as src:
         assert epsg_of(src.crs) == 32618
         assert src.res == (5.0, 5.0)
@@ -261,10 +266,13 @@ def test_cli_grid_each_format(harbour_tin, name):
     with rasterio.open(out / "dem.tif") as dem, rasterio.open(target) as src:
         assert dem.transform == src.transform
         a = dem.read(1)
+        flag = dem.read(3)
         b = src.read(1, masked=True).filled(np.nan)
     sign = -1.0 if name.endswith(".h5") else 1.0  # S-102 holds depth
-    np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
-    np.testing.assert_array_equal(a[~np.isnan(a)], sign * b[~np.isnan(b)])
+    # BAG and S-102 hold only cells with an uncertainty: not the extrapolated ones.
+    dropped = name.endswith((".bag", ".h5")) & (flag == 3)
+    np.testing.assert_array_equal(np.isnan(a) | dropped, np.isnan(b))
+    np.testing.assert_array_equal(a[~np.isnan(b)], sign * b[~np.isnan(b)])
 
 
 @pytest.mark.parametrize(

@@ -41,7 +41,9 @@ def grid_tin(
     ny: int,
     threads: int = 0,
     bands: list[str] = ...,
-    model: tuple[float, float, float, float] | None = None,
+    model: tuple[float, float, float, float, float] | None = None,
+    vertex_uncertainty: np.ndarray | None = None,
+    max_distance: float | None = None,
 ) -> dict[str, np.ndarray]: ...
 def gpkg_fill(
     path: str,

@@ -35,7 +35,13 @@ __all__ = [
 ]
 
 #: The bands :func:`grid_tin` can return besides ``values``.
-GRID_BANDS = ("triangle", "measured_distance", "uncertainty", "flag")
+GRID_BANDS = (
+    "triangle",
+    "measured_distance",
+    "uncertainty",
+    "interpolation_uncertainty",
+    "flag",
+)
 
 # The engine numbers vertices with u32 and keeps the largest value as "none".
 _MAX_INDEX = 2**32 - 2
@@ -260,7 +266,9 @@ def grid_tin(
     ny: int,
     *,
     bands: tuple[str, ...] = ("triangle", "measured_distance"),
-    model: tuple[float, float, float, float] | None = None,
+    model: tuple[float, float, float, float, float] | None = None,
+    vertex_uncertainty: np.ndarray | None = None,
+    max_distance: float | None = None,
     threads: int = 0,
 ) -> dict[str, np.ndarray]:
     """Rasterise a TIN onto a north-up grid by linear interpolation at the cell centres,
@@ -283,9 +291,17 @@ def grid_tin(
     nx, ny : int, columns and rows
     bands : names of the bands to return besides ``values`` (any of :data:`GRID_BANDS`;
         default ``("triangle", "measured_distance")``); bands not asked for are neither
-        computed nor allocated
-    model : ``(a, b, alpha, beta)``, needed for ``"uncertainty"``: the S-44 coefficients
-        and the interpolation term of :mod:`tin_refine.products.grid`
+        computed nor allocated (``uncertainty`` and ``interpolation_uncertainty`` come
+        together)
+    model : ``(nugget, scale, exponent, coverage, max_distance)``, needed for the
+        uncertainty bands: the structure function ``γ(h) = nugget ± scale·h^exponent``
+        (exponent in (0, 2) or (2, 4), the minus sign above 2), the 95 % coverage factor
+        and the distance beyond which a cell is extrapolated (see
+        :mod:`tin_refine.products.uncertainty`)
+    vertex_uncertainty : (V,) array of float >= 0, each vertex's own 95 % uncertainty;
+        needed with ``model``
+    max_distance : float, optional: without a model, the distance beyond which the flag
+        says extrapolated (default: none is)
     threads : int, worker threads (default: 0, the machine's cores up to 8); the result
         does not depend on it
 
@@ -295,17 +311,18 @@ def grid_tin(
     triangle) and the bands asked for:
 
     - ``triangle`` int32: the owning triangle, -1 outside;
-    - ``measured_distance`` float32: distance ``r`` from the centre to the nearest measured
-      corner of the owning triangle; with none, to the nearest measured vertex across its
-      edges; NaN if none of those either, or outside;
-    - ``uncertainty`` float32: ``sqrt(a² + (b·d)² + I²)``, ``d = max(-value, 0)``,
-      ``I = alpha·ρ·min(1, r/L) + beta·r`` with ``ρ`` the owning triangle's depth range,
-      ``L`` its longest edge and ``r = L`` where ``r`` is NaN; NaN outside;
-    - ``flag`` uint8: 1 where ``r <= cell`` or a measured vertex lies in the cell's square
-      (west and north edges included), 2 in any other cell with a value, 0 outside.
-
-    All arithmetic of ``uncertainty`` is float32 in the order written, as a numpy
-    evaluation of the same formula on the float32 ``values`` and ``measured_distance``.
+    - ``measured_distance`` float32: distance ``r`` from the centre to the centre of the
+      nearest cell holding a measured vertex (an exact distance transform of the grid;
+      within half a cell diagonal of the distance to the sounding); NaN outside or with
+      no measured vertex in the grid;
+    - ``uncertainty``, ``interpolation_uncertainty`` float32: the 95 % total and its
+      interpolation part, ``k·σ`` with ``σ² = 2 Σ λ_k γ(d_k) − 2 Σ_{k<l} λ_k λ_l γ(d_kl)``
+      (barycentric weights ``λ``, distances to the corners ``d_k``, edge lengths ``d_kl``);
+      total ``sqrt((Σ λ_k U_k)² + (k·σ)²)`` with the vertices' own ``U``; NaN outside and
+      in extrapolated cells;
+    - ``flag`` uint8: 1 where a measured vertex lies in the cell or one of its eight
+      neighbours, 3 (extrapolated) where ``r`` exceeds the max distance or there is no
+      measured vertex, 2 in any other cell with a value, 0 outside.
     """
     verts = _coordinates(vertices, "vertices")
     tris = _triangles(triangles, len(verts))
@@ -331,16 +348,52 @@ def grid_tin(
     unknown = [b for b in bands if b not in GRID_BANDS and b != "values"]
     if unknown:
         raise InputError(f"unknown band {unknown[0]!r}; expected one of {GRID_BANDS}")
+    wants_model = {"uncertainty", "interpolation_uncertainty"} & set(bands)
     coefficients = None
+    own = None
     if model is not None:
         try:
             coefficients = tuple(float(v) for v in model)
         except (TypeError, ValueError):
-            raise InputError(f"model must be (a, b, alpha, beta), got {model!r}") from None
-        if len(coefficients) != 4 or not all(math.isfinite(v) and v >= 0 for v in coefficients):
-            raise InputError(f"model must be four finite numbers >= 0, got {model!r}")
-    elif "uncertainty" in bands:
-        raise InputError("the uncertainty band needs model=(a, b, alpha, beta)")
+            raise InputError(
+                f"model must be (nugget, scale, exponent, coverage, max_distance), got {model!r}"
+            ) from None
+        nugget, scale, exponent, coverage, reach = (
+            coefficients if len(coefficients) == 5 else (math.nan,) * 5
+        )
+        if not (
+            all(math.isfinite(v) and v >= 0 for v in (nugget, scale, coverage))
+            and 0 < exponent < 4
+            and exponent != 2
+            and reach >= 0
+        ):
+            raise InputError(
+                "model must be finite numbers (nugget, scale, exponent, coverage, "
+                "max_distance) >= 0 with the exponent in (0, 2) or (2, 4), "
+                f"got {model!r}"
+            )
+        if vertex_uncertainty is None:
+            raise InputError("the uncertainty bands need vertex_uncertainty")
+        own = _array(vertex_uncertainty, "vertex_uncertainty")
+        if own.shape != (len(verts),):
+            raise InputError(
+                f"vertex_uncertainty must have shape ({len(verts)},), one per vertex, "
+                f"got {own.shape}"
+            )
+        own = np.ascontiguousarray(own, dtype=np.float64)
+        bad = np.flatnonzero(~(np.isfinite(own) & (own >= 0)))
+        if bad.size:
+            raise InputError(
+                f"vertex_uncertainty[{bad[0]}] = {own[bad[0]]!r} is not a finite number >= 0"
+            )
+    elif wants_model:
+        raise InputError(
+            "the uncertainty bands need model=(nugget, scale, exponent, coverage, "
+            "max_distance)"
+        )
+    reach = None if max_distance is None else _finite(max_distance, "max_distance")
+    if reach is not None and reach < 0:
+        raise InputError(f"max_distance must be >= 0, got {max_distance!r}")
     return _call(
         _core.grid_tin,
         verts,
@@ -355,6 +408,8 @@ def grid_tin(
         _count(threads, "threads"),
         [str(b) for b in bands],
         coefficients,
+        own,
+        reach,
     )
 
 

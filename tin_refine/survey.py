@@ -27,7 +27,9 @@ class Points:
 
     ``xy`` (N, 2) float64 in ``crs``; ``z`` (N,) float64 elevation positive up (never NaN:
     readers refuse NaN Z naming the feature); ``fid`` (N,) int64 the feature id in the
-    source, for messages; ``source`` names the input as ``"FILE:LAYER"``.
+    source, for messages; ``source`` names the input as ``"FILE:LAYER"``; ``uncertainty``
+    (N,) float64 each sounding's own 95 % vertical uncertainty in metres as the input
+    states it (NaN where it states none), or ``None`` when it states none.
     """
 
     xy: np.ndarray
@@ -36,6 +38,7 @@ class Points:
     source: str
     crs: str | None = None
     vertical_datum: str | None = None
+    uncertainty: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.xy.shape[0])
@@ -106,7 +109,10 @@ class SurfaceTin:
     CCW, water triangles only (every vertex is used by at least one triangle);
     ``constraint_edges`` (E, 2) int64 mesh edges lying on input lines, with
     ``constraint_kind`` (E,) uint8 index into :data:`LINE_KINDS`; ``report`` the JSON
-    summary figures (``soundings_read``, ``soundings_merged``, ``steiner_added``, ...).
+    summary figures (``soundings_read``, ``soundings_merged``, ``steiner_added``, ...);
+    ``uncertainty`` (K,) float64 the 95 % vertical uncertainty the input states for each
+    vertex (NaN where none is stated: products then use the IHO S-44 allowance), or
+    ``None`` when no vertex has one.
     """
 
     vertices: np.ndarray
@@ -118,6 +124,7 @@ class SurfaceTin:
     crs: str | None
     vertical_datum: str | None = None
     report: dict = field(default_factory=dict, compare=False)
+    uncertainty: np.ndarray | None = field(default=None, compare=False)
 
     @property
     def depth(self) -> np.ndarray:

@@ -25,7 +25,14 @@ from pathlib import Path
 import numpy as np
 
 from tin_refine.errors import InputError, OutputError
-from tin_refine.products.grid import FLAG_MEASURED, FLAG_NODATA, Grid, UncertaintyModel
+from tin_refine.products.grid import (
+    FLAG_EXTRAPOLATED,
+    FLAG_MEASURED,
+    FLAG_NODATA,
+    Grid,
+    UncertaintyModel,
+)
+from tin_refine.products.rasters import BAND_NAMES as GEOTIFF_BANDS
 
 #: GeoTIFF creation options of the command line's writer (``rasters.write_geotiff``).
 GTIFF_OPTIONS = (
@@ -36,8 +43,9 @@ GTIFF_OPTIONS = (
     "PREDICTOR=3",
     "BIGTIFF=IF_SAFER",
 )
-BAND_NAMES = ("elevation", "uncertainty", "flag")
-BAND_UNITS = ("metre", "metre", "")
+# The command line's GeoTIFF bands, in its order.
+BAND_NAMES = GEOTIFF_BANDS
+BAND_UNITS = ("metre", "metre", "", "metre")
 EXTENSIONS = (".tif", ".tiff")
 
 
@@ -120,13 +128,14 @@ def grid(
         elevation=np.ascontiguousarray(out.elevation[:ny, :nx]),
         uncertainty=np.ascontiguousarray(out.uncertainty[:ny, :nx]),
         flag=np.ascontiguousarray(out.flag[:ny, :nx]),
+        interpolation_uncertainty=np.ascontiguousarray(out.interpolation_uncertainty[:ny, :nx]),
     )
 
 
 def summary(g: Grid) -> dict:
     """The command line's grid figures (``cli/grid.grid_and_write``)."""
     valid = g.valid
-    elevation, uncertainty = g.elevation[valid], g.uncertainty[valid]
+    elevation, uncertainty = g.elevation[valid], g.uncertainty[g.assessed]
 
     def span(a: np.ndarray):
         return [float(a.min()), float(a.max())] if a.size else None
@@ -141,9 +150,10 @@ def summary(g: Grid) -> dict:
         "cells": g.nx * g.ny,
         "valid_cells": int(valid.sum()),
         "measured_adjacent_cells": int((g.flag == FLAG_MEASURED).sum()),
+        "extrapolated_cells": int((g.flag == FLAG_EXTRAPOLATED).sum()),
         "elevation_range": span(elevation),
         "uncertainty_range": span(uncertainty),
-        "uncertainty_model": g.model.describe(),
+        "uncertainty_model": g.describe_uncertainty(),
     }
 
 
@@ -174,12 +184,17 @@ def _write(g: Grid, path: Path, tags: dict[str, str], crs_wkt: str | None) -> No
 
     flag = g.flag.astype(np.float32)
     flag[g.flag == FLAG_NODATA] = np.nan
+    interpolation = g.interpolation_uncertainty
+    if interpolation is None:
+        interpolation = np.full(g.shape, np.nan, dtype=np.float32)
     ds = None
     gdal.PushErrorHandler("CPLQuietErrorHandler")
     gdal.ErrorReset()
     try:
         driver = gdal.GetDriverByName("GTiff")
-        ds = driver.Create(str(path), g.nx, g.ny, 3, gdal.GDT_Float32, list(GTIFF_OPTIONS))
+        ds = driver.Create(
+            str(path), g.nx, g.ny, len(BAND_NAMES), gdal.GDT_Float32, list(GTIFF_OPTIONS)
+        )
         if ds is None:
             raise OutputError(f"{path}: GDAL cannot create it: {gdal.GetLastErrorMsg()}")
         ds.SetGeoTransform(g.geotransform)
@@ -194,7 +209,8 @@ def _write(g: Grid, path: Path, tags: dict[str, str], crs_wkt: str | None) -> No
         for key, value in tags.items():
             ds.SetMetadataItem(key, value)
         for k, (data, name, unit) in enumerate(
-            zip((g.elevation, g.uncertainty, flag), BAND_NAMES, BAND_UNITS), start=1
+            zip((g.elevation, g.uncertainty, flag, interpolation), BAND_NAMES, BAND_UNITS),
+            start=1,
         ):
             band = ds.GetRasterBand(k)
             band.SetNoDataValue(float("nan"))

@@ -45,13 +45,32 @@ def add_parser(sub: Any) -> None:
 
 
 def add_grid_options(p: argparse.ArgumentParser, cell_flag: str) -> None:
-    """Options shared by ``grid`` and ``build --dem``."""
+    """Options of ``grid``."""
     p.add_argument(cell_flag, dest="cell", metavar="SIZE", help="cell size in CRS units (metres)")
+    add_model_options(p)
+
+
+def add_model_options(p: Any) -> None:
+    """The uncertainty and metadata options shared by ``grid`` and ``build --dem``."""
     p.add_argument(
         "--s44-order",
         choices=S44_CHOICES,
         default="1a",
-        help="IHO S-44 order whose TVU is the uncertainty at a sounding (default: 1a)",
+        help="IHO S-44 order whose allowance stands in for a vertex's uncertainty where the "
+        "input states none (default: 1a)",
+    )
+    p.add_argument(
+        "--max-distance",
+        metavar="M",
+        help="cells farther than M metres from every sounding are flagged extrapolated, "
+        "without uncertainty (default: 3 median edges of the soundings' Delaunay TIN)",
+    )
+    p.add_argument(
+        "--metadata",
+        type=Path,
+        metavar="F.toml",
+        help="title, organisation, contact, licence, survey ids for BAG and S-102 "
+        "(see tin_refine.products.metadata)",
     )
 
 
@@ -72,6 +91,18 @@ def parse_cell(text: Any) -> float:
     if not (math.isfinite(cell) and cell > 0):
         raise CliError(f"--cell must be a positive number, got {text!r}")
     return cell
+
+
+def parse_distance(text: Any) -> float | None:
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise CliError(f"--max-distance must be a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise CliError(f"--max-distance must be a positive number, got {text!r}")
+    return value
 
 
 def _bounds(values: list[str] | None) -> tuple[float, ...] | None:
@@ -98,23 +129,52 @@ def grid_and_write(
     template: Path | None = None,
     bounds: tuple[float, ...] | None = None,
     order: str = "1a",
+    max_distance: float | None = None,
+    metadata: Path | None = None,
     overwrite: bool = False,
     inputs: list[Path] = (),
 ) -> dict[str, Any]:
     """Grid ``surface`` and write it; the summary figures of the grid."""
     import numpy as np
 
-    from ..products.grid import FLAG_MEASURED, UncertaintyModel, grid_surface
-    from ..products.rasters import write_grid
+    from ..products.grid import (
+        FLAG_EXTRAPOLATED,
+        FLAG_MEASURED,
+        UncertaintyModel,
+        grid_surface,
+    )
+    from ..products.metadata import ProductMetadata, read_metadata
+    from ..products.rasters import grid_format, s102_name_ok, write_grid
 
+    meta = read_metadata(metadata) if metadata is not None else ProductMetadata()
     started = time.perf_counter()
     grid = grid_surface(
-        surface, cell, bounds=bounds, template=template, model=UncertaintyModel(order=order)
+        surface,
+        cell,
+        bounds=bounds,
+        template=template,
+        model=UncertaintyModel(order=order, max_distance=max_distance),
     )
     gridded = time.perf_counter()
-    written = write_grid(grid, output, format=fmt, overwrite=overwrite, inputs=inputs)
+    written = write_grid(
+        grid, output, format=fmt, overwrite=overwrite, inputs=inputs, metadata=meta
+    )
+    notes = []
+    kind = grid_format(output, fmt)
+    if kind in ("bag", "s102") and meta.missing():
+        notes.append(
+            f"{output}: no {', '.join(meta.missing())} given (--metadata F.toml); a chart "
+            "office will ask for them"
+        )
+    if kind == "s102" and not s102_name_ok(output):
+        notes.append(
+            f"{output}: S-102 file names are 102, a 4-character producer code and up to 12 "
+            "characters of identifier, .h5 (e.g. 102US00COVEPT01.h5)"
+        )
     valid = grid.valid
-    elevation, uncertainty = grid.elevation[valid], grid.uncertainty[valid]
+    elevation = grid.elevation[valid]
+    uncertainty = grid.uncertainty[grid.assessed]
+    m = grid.interpolation
 
     def span(a: np.ndarray) -> list[float] | None:
         return [float(a.min()), float(a.max())] if a.size else None
@@ -129,9 +189,22 @@ def grid_and_write(
         "cells": grid.nx * grid.ny,
         "valid_cells": int(valid.sum()),
         "measured_adjacent_cells": int((grid.flag == FLAG_MEASURED).sum()),
+        "extrapolated_cells": int((grid.flag == FLAG_EXTRAPOLATED).sum()),
         "elevation_range": span(elevation),
         "uncertainty_range": span(uncertainty),
-        "uncertainty_model": grid.model.describe(),
+        "uncertainty_median": float(np.median(uncertainty)) if uncertainty.size else None,
+        "uncertainty_model": grid.describe_uncertainty(),
+        "interpolation_model": {
+            "nugget_m2": m.nugget,
+            "scale": m.scale,
+            "exponent": m.exponent,
+            "coverage_factor": m.coverage,
+            "max_distance_m": m.max_distance,
+            "method": m.method,
+        },
+        "vertices_with_stated_uncertainty": grid.stated_vertices,
+        "vertices_with_s44_allowance": grid.allowance_vertices,
+        "notes": notes,
         "outputs": [str(p) for p in written],
         "seconds": gridded - started,
         "write_seconds": time.perf_counter() - gridded,
@@ -152,6 +225,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if not args.tin.exists():
         raise CliError(f"{args.tin}: no such file")
     inputs = [args.tin] + ([args.template] if args.template else [])
+    if args.metadata is not None and not args.metadata.is_file():
+        raise CliError(f"{args.metadata}: no such metadata file")
     check_outputs(args.output, args.format, inputs, args.overwrite)
     started = time.perf_counter()
     log.progress("read", 0.0)
@@ -166,6 +241,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         template=args.template,
         bounds=bounds,
         order=args.s44_order,
+        max_distance=parse_distance(args.max_distance),
+        metadata=args.metadata,
         overwrite=args.overwrite,
         inputs=inputs,
     )
@@ -191,6 +268,7 @@ def add_dem_options(p: argparse.ArgumentParser) -> None:
         help="also grid the TIN into OUT (.tif, .bag, .h5 = S-102, .nc; see tin-refine grid)",
     )
     g.add_argument("--cell", metavar="SIZE", help="cell size of --dem in metres (required)")
+    add_model_options(g)
 
 
 def check_dem(args: argparse.Namespace, inputs: list[Path]) -> None:
@@ -202,6 +280,9 @@ def check_dem(args: argparse.Namespace, inputs: list[Path]) -> None:
     if args.cell is None:
         raise CliError("--dem needs --cell")
     parse_cell(args.cell)
+    parse_distance(args.max_distance)
+    if args.metadata is not None and not args.metadata.is_file():
+        raise CliError(f"{args.metadata}: no such metadata file")
     check_outputs(args.dem, None, inputs, args.overwrite)
     if args.dem in getattr(args, "output", []):
         raise CliError(f"{args.dem}: given both as --dem and as -o")
@@ -212,5 +293,12 @@ def write_dem(surface, args: argparse.Namespace, inputs: list[Path]) -> dict[str
     if args.dem is None:
         return None
     return grid_and_write(
-        surface, args.dem, cell=parse_cell(args.cell), overwrite=args.overwrite, inputs=inputs
+        surface,
+        args.dem,
+        cell=parse_cell(args.cell),
+        order=args.s44_order,
+        max_distance=parse_distance(args.max_distance),
+        metadata=args.metadata,
+        overwrite=args.overwrite,
+        inputs=inputs,
     )

@@ -1,8 +1,8 @@
 """Gridding a :class:`~tin_refine.survey.SurfaceTin`: elevation, uncertainty and a flag per cell.
 
-The three bands come from one pass of the engine's ``grid_tin`` kernel (Rust, threads,
-float32 outputs written directly: about 9 bytes per cell and no full-size temporaries);
-numpy only around it. Reading a template raster needs rasterio and is imported only then.
+The bands come from one pass of the engine's ``grid_tin`` kernel (Rust, threads, float32
+outputs written directly, no full-size temporaries); numpy only around it. Reading a
+template raster needs rasterio and is imported only then.
 
 Geometry. A north-up grid with GDAL geotransform ``(x0, cell, 0, y_top, 0, -cell)``,
 pixel-is-area: cell ``(row j, column i)`` covers ``[x0 + i·cell, x0 + (i+1)·cell] ×
@@ -10,41 +10,31 @@ pixel-is-area: cell ``(row j, column i)`` covers ``[x0 + i·cell, x0 + (i+1)·ce
 cell's **centre**. Cells whose centre lies in no water triangle (land holes, outside the
 survey boundary or hull) are nodata. A centre exactly on the domain boundary is inside.
 
-Uncertainty model (``uncertainty`` band, metres, **95 % confidence**, as S-44 states TVU)::
+Uncertainty (metres, **95 % confidence**, as S-44 states TVU), two bands:
 
-    U = sqrt( TVU(d)² + I² )
-    TVU(d) = sqrt( a² + (b·d)² )                  IHO S-44 (6th ed.) total vertical uncertainty
-    I      = α · ρ · min(1, r / L)  +  β · r       interpolation term
+- ``interpolation_uncertainty``: how far a new sounding at the cell centre may lie from
+  the surface, from the seabed's structure function fitted on the survey's own soundings
+  (:mod:`tin_refine.products.uncertainty`: cross-validated, with a conformal coverage
+  factor);
+- ``uncertainty``: that combined root-sum-square with the soundings' own uncertainty,
+  interpolated linearly between the triangle's corners. Each vertex's own is what the
+  input states (:attr:`SurfaceTin.uncertainty`), else the IHO S-44 allowance
+  ``TVU(d) = sqrt(a² + (b·d)²)`` of ``order`` at its depth ``d = max(−z, 0)`` (default
+  Order 1a: a = 0.5 m, b = 0.013; see :data:`S44_ORDERS`). The allowance is the most a
+  survey of that order may err, not an estimate: it is the fallback, and the metadata
+  counts the vertices that use it.
 
-where ``d`` is the depth at the cell (``max(−elevation, 0)``, so drying heights get ``a``),
-``a``, ``b`` the S-44 coefficients of the survey order (default Order 1a: a = 0.5 m,
-b = 0.013; see :data:`S44_ORDERS`), ``r`` the distance from the cell centre to the nearest
-measured sounding among the corners of its triangle (a triangle with none — a sliver
-between coastline and breakline vertices — uses the soundings across its edges; with none
-there either, ``r = L``), ``ρ`` the triangle's depth range (highest minus lowest corner),
-``L`` its longest edge, ``α = 0.5`` and ``β = 0.01`` (m per m). The kernel evaluates it in
-float32 on the float32 elevation, in the order written (``ρ`` and ``L`` from float64
-differences, rounded once).
+Both are NaN (nodata) in extrapolated cells. ``std`` = ``uncertainty / 1.96`` is the 1-σ
+standard deviation under a normal assumption, what terrain-relative navigation filters
+take.
 
-Why this shape. At a sounding the grid is the measurement, so its uncertainty is the
-survey's own: TVU at that depth (S-44's allowance for the order; a survey's own TPU, if
-known, is smaller, so this is conservative). Away from it, linear interpolation errs by
-how much the seabed departs from the triangle's plane: bounded by the triangle's depth
-range for a seabed that does not overshoot its corners, and reaching about half of it at
-the point farthest from any sounding — hence ``α·ρ·r/L``. Relief that no sounding saw at
-all grows with the distance to the nearest measurement — the ``β·r`` term, 1 cm per metre
-(10 m from a sounding: +0.1 m), a deliberately plain prior that the accuracy benchmark can
-calibrate. The two are added linearly (they are not independent) and combined with TVU
-root-sum-square (they are). ``std`` = ``U / 1.96`` is the 1-σ standard deviation under a
-normal assumption, what terrain-relative navigation filters take.
+Flag (``flag`` band, uint8; :data:`FLAG_LEGEND`):
 
-Flag (``flag`` band, uint8):
-
-- ``1`` measured-adjacent: a sounding lies in the cell (its square, west/north edges
-  included), or the nearest sounding of the cell's triangle (as for ``r`` above) is within
-  one cell size of the cell centre (``r ≤ cell``);
-- ``2`` interpolated: any other cell with a value;
-- ``0`` nodata.
+- ``1`` measured-adjacent: a sounding lies in the cell or one of its eight neighbours;
+- ``2`` interpolated: any other cell within ``max_distance`` of a sounding;
+- ``3`` extrapolated: no sounding within ``max_distance`` (the distance is stated in
+  every product's metadata); elevation kept, no uncertainty;
+- ``0`` nodata (no water triangle) in this array; GeoTIFF and netCDF store NaN there.
 """
 
 from __future__ import annotations
@@ -58,6 +48,7 @@ import numpy as np
 from .. import kernels
 from ..errors import InputError
 from ..survey import VERTEX_SOURCES, SurfaceTin
+from .uncertainty import InterpolationModel, fit_structure
 
 #: IHO S-44 6th edition (2020) TVU coefficients ``(a metres, b)`` per order.
 S44_ORDERS = {
@@ -69,7 +60,15 @@ S44_ORDERS = {
 }
 
 #: Flag values.
-FLAG_NODATA, FLAG_MEASURED, FLAG_INTERPOLATED = 0, 1, 2
+FLAG_NODATA, FLAG_MEASURED, FLAG_INTERPOLATED, FLAG_EXTRAPOLATED = 0, 1, 2, 3
+
+#: What the flag values mean, as every product's metadata and the README state it.
+FLAG_LEGEND = (
+    "flag: 1 measured-adjacent (a sounding in the cell or one of its eight neighbours), "
+    "2 interpolated, 3 extrapolated (no sounding within the stated max distance: "
+    "elevation kept, no uncertainty); nodata (NaN in GeoTIFF and netCDF) where no water "
+    "triangle holds the cell centre"
+)
 
 #: ``std = uncertainty / Z95``: the 95 % two-sided normal quantile.
 Z95 = 1.959963984540054
@@ -77,20 +76,21 @@ Z95 = 1.959963984540054
 
 @dataclass(frozen=True)
 class UncertaintyModel:
-    """Parameters of the uncertainty model of the module notes (defaults: S-44 Order 1a,
-    ``alpha = 0.5``, ``beta = 0.01``)."""
+    """How the uncertainty bands are made: the S-44 ``order`` whose allowance stands in
+    for a vertex without a stated uncertainty, and optionally a given ``interpolation``
+    model or ``max_distance`` (default: both fitted on the TIN's soundings)."""
 
     order: str = "1a"
-    alpha: float = 0.5
-    beta: float = 0.01
+    interpolation: InterpolationModel | None = None
+    max_distance: float | None = None
 
     def __post_init__(self) -> None:
         if self.order not in S44_ORDERS:
             raise InputError(f"S-44 order must be one of {sorted(S44_ORDERS)}, got {self.order!r}")
-        for name in ("alpha", "beta"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise InputError(f"{name} must be finite and >= 0, got {value!r}")
+        if self.max_distance is not None and not (
+            math.isfinite(self.max_distance) and self.max_distance > 0
+        ):
+            raise InputError(f"max distance must be finite and > 0, got {self.max_distance!r}")
 
     @property
     def a(self) -> float:
@@ -100,22 +100,53 @@ class UncertaintyModel:
     def b(self) -> float:
         return S44_ORDERS[self.order][1]
 
-    def describe(self) -> str:
-        """One line for product metadata."""
-        return (
-            f"95% TVU: sqrt(TVU(d)^2 + I^2), TVU(d) = sqrt({self.a}^2 + ({self.b} d)^2) "
-            f"(IHO S-44 order {self.order}), I = {self.alpha} * depth_range * min(1, r/L) "
-            f"+ {self.beta} * r, r = distance to the nearest sounding of the cell's triangle, "
-            "L = its longest edge"
-        )
+    def tvu(self, depth: np.ndarray) -> np.ndarray:
+        """The S-44 allowance at ``depth`` (metres, positive down; drying heights get ``a``)."""
+        d = np.maximum(np.asarray(depth, dtype=np.float64), 0.0)
+        return np.sqrt(self.a**2 + (self.b * d) ** 2)
+
+
+@dataclass(frozen=True)
+class VertexUncertainty:
+    """Each vertex's own 95 % uncertainty (``values``) and how many were stated by the
+    input (``stated``) or are the S-44 allowance (``allowance``)."""
+
+    values: np.ndarray
+    stated: int
+    allowance: int
+
+
+def vertex_uncertainty(tin: SurfaceTin, model: UncertaintyModel) -> VertexUncertainty:
+    """The input's stated uncertainty where there is one, else the S-44 allowance."""
+    fallback = model.tvu(-np.asarray(tin.z, dtype=np.float64))
+    if tin.uncertainty is None:
+        return VertexUncertainty(fallback, 0, tin.n_vertices)
+    stated = np.asarray(tin.uncertainty, dtype=np.float64)
+    has = np.isfinite(stated) & (stated >= 0)
+    return VertexUncertainty(np.where(has, stated, fallback), int(has.sum()), int((~has).sum()))
+
+
+def describe_uncertainty(
+    order: str, interpolation: InterpolationModel, stated: int, allowance: int
+) -> str:
+    """One paragraph for product metadata: the total, its parts and where they come from."""
+    a, b = S44_ORDERS[order]
+    return (
+        "95% vertical uncertainty = sqrt(U_data^2 + U_interp^2). U_data: each vertex's own, "
+        f"linear between a triangle's corners; {stated} vertices with the uncertainty their "
+        f"input states, {allowance} with the IHO S-44 order {order} allowance "
+        f"sqrt({a}^2 + ({b} d)^2) (a maximum, used where nothing is stated). U_interp: "
+        + interpolation.describe()
+    )
 
 
 @dataclass(frozen=True)
 class Grid:
     """A gridded surface: ``elevation`` (ny, nx) float32 metres **positive up** (NaN =
-    nodata), ``uncertainty`` (ny, nx) float32 metres at 95 % (NaN = nodata), ``flag``
-    (ny, nx) uint8 (see the module notes); row 0 is the northernmost. The geometry is
-    ``geotransform = (x0, cell, 0, y_top, 0, -cell)``, pixel-is-area, in ``crs``."""
+    nodata), ``uncertainty`` and ``interpolation_uncertainty`` (ny, nx) float32 metres at
+    95 % (NaN = nodata or extrapolated), ``flag`` (ny, nx) uint8 (see the module notes);
+    row 0 is the northernmost. The geometry is ``geotransform = (x0, cell, 0, y_top, 0,
+    -cell)``, pixel-is-area, in ``crs``."""
 
     elevation: np.ndarray
     uncertainty: np.ndarray
@@ -126,6 +157,10 @@ class Grid:
     crs: str | None
     vertical_datum: str | None = None
     model: UncertaintyModel = field(default_factory=UncertaintyModel)
+    interpolation_uncertainty: np.ndarray | None = None
+    interpolation: InterpolationModel | None = None
+    stated_vertices: int = 0
+    allowance_vertices: int = 0
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -165,7 +200,21 @@ class Grid:
 
     @property
     def valid(self) -> np.ndarray:
+        """Cells with an elevation (extrapolated ones included)."""
         return self.flag != FLAG_NODATA
+
+    @property
+    def assessed(self) -> np.ndarray:
+        """Cells with an elevation and an uncertainty (not extrapolated)."""
+        return self.valid & (self.flag != FLAG_EXTRAPOLATED)
+
+    def describe_uncertainty(self) -> str:
+        """The metadata paragraph of :func:`describe_uncertainty` for this grid."""
+        if self.interpolation is None:
+            return "95% vertical uncertainty: model not recorded"
+        return describe_uncertainty(
+            self.model.order, self.interpolation, self.stated_vertices, self.allowance_vertices
+        )
 
     def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
         """``(x of each column, y of each row)`` as float64, computed exactly as the
@@ -173,6 +222,23 @@ class Grid:
         x = self.x0 + (np.arange(self.nx) + 0.5) * self.cell
         y = self.y_top - (np.arange(self.ny) + 0.5) * self.cell
         return x, y
+
+
+def interpolation_model(tin: SurfaceTin, model: UncertaintyModel) -> InterpolationModel:
+    """``model.interpolation`` or the one fitted on the TIN's soundings (with
+    ``model.max_distance`` when given)."""
+    if model.interpolation is not None:
+        if model.max_distance is None:
+            return model.interpolation
+        return _with_reach(model.interpolation, model.max_distance)
+    measured = np.asarray(tin.source) == VERTEX_SOURCES.index("sounding")
+    return fit_structure(tin.vertices[measured], tin.z[measured], max_distance=model.max_distance)
+
+
+def _with_reach(m: InterpolationModel, reach: float) -> InterpolationModel:
+    return InterpolationModel(
+        m.nugget, m.scale, m.exponent, m.coverage, reach, m.residuals, m.method
+    )
 
 
 def grid_surface(
@@ -197,7 +263,8 @@ def grid_surface(
     template : path of a GeoTIFF (or any raster GDAL reads), optional
         Take the grid geometry (origin, cell size, shape) from it; it must be north-up
         with square cells and, when both are known, in the TIN's CRS. Needs rasterio.
-    model : UncertaintyModel, optional (default: S-44 Order 1a)
+    model : UncertaintyModel, optional (default: S-44 Order 1a for vertices without a
+        stated uncertainty; the interpolation model fitted on the TIN's soundings)
     threads : int, engine worker threads (default: 0, all cores up to 8)
     """
     model = model or UncertaintyModel()
@@ -208,6 +275,8 @@ def grid_surface(
     else:
         x0, y_top, cell, nx, ny = grid_geometry(tin, cell, bounds)
     measured = np.asarray(tin.source) == VERTEX_SOURCES.index("sounding")
+    interpolation = interpolation_model(tin, model)
+    own = vertex_uncertainty(tin, model)
     raster = kernels.grid_tin(
         tin.vertices,
         tin.triangles,
@@ -219,7 +288,8 @@ def grid_surface(
         nx,
         ny,
         bands=("uncertainty", "flag"),
-        model=(model.a, model.b, model.alpha, model.beta),
+        model=interpolation.as_kernel(),
+        vertex_uncertainty=own.values,
         threads=threads,
     )
     return Grid(
@@ -232,6 +302,10 @@ def grid_surface(
         crs=tin.crs,
         vertical_datum=tin.vertical_datum,
         model=model,
+        interpolation_uncertainty=raster["interpolation_uncertainty"],
+        interpolation=interpolation,
+        stated_vertices=own.stated,
+        allowance_vertices=own.allowance,
     )
 
 
@@ -282,6 +356,17 @@ def grid_geometry(
     return float(xmin), float(ymax), cell, int(nx), int(ny)
 
 
+def _same_horizontal(a, b) -> bool:
+    """Whether two rasterio CRSs agree once a vertical part (a compound CRS) is set aside."""
+    import pyproj
+
+    def horizontal(c):
+        parsed = pyproj.CRS.from_wkt(c.to_wkt())
+        return parsed.sub_crs_list[0] if parsed.is_compound else parsed
+
+    return horizontal(a).equals(horizontal(b), ignore_axis_order=True)
+
+
 def template_geometry(
     path: str | os.PathLike[str], crs: str | None
 ) -> tuple[float, float, float, int, int]:
@@ -299,7 +384,7 @@ def template_geometry(
         raise InputError(f"{path}: the template must be north-up (geotransform {tuple(t)[:6]})")
     if not math.isclose(t.a, -t.e, rel_tol=1e-9):
         raise InputError(f"{path}: the template's cells are not square ({t.a} x {-t.e})")
-    if crs and template_crs and CRS.from_user_input(crs) != template_crs:
+    if crs and template_crs and not _same_horizontal(CRS.from_user_input(crs), template_crs):
         raise InputError(
             f"{path}: the template's CRS ({template_crs.to_string()}) is not the TIN's ({crs})"
         )

@@ -2,34 +2,46 @@
 
 Formats (chosen by extension, or by ``format=``):
 
-``tif`` (``.tif``/``.tiff``) and ``cog``
-    GeoTIFF (tiled, DEFLATE) or Cloud-Optimized GeoTIFF (GDAL's COG driver, with
-    overviews), written with rasterio. Three float32 bands in one file: 1 ``elevation``
-    (metres, positive up), 2 ``uncertainty`` (metres, 95 %), 3 ``flag`` (1 measured-adjacent,
-    2 interpolated). One file rather than a sidecar so the flag cannot be separated from its
-    surface; float32 because a TIFF's bands share one type. Nodata is NaN in every band
-    (a finite sentinel such as -9999 is a plausible ocean elevation). Pixel-is-area
-    (``AREA_OR_POINT=Area``); the dataset tags state ``Z_POSITIVE=up``, ``VERTICAL_DATUM``,
-    ``VERTICAL_UNITS``, the uncertainty model and the flag values.
+``cog`` (``.tif``/``.tiff``, the default for them) and ``tif``
+    Cloud-Optimized GeoTIFF (GDAL's COG driver: tiled, DEFLATE, overviews by nearest
+    neighbour) or, with ``--format tif``, a plain tiled GeoTIFF, written with rasterio.
+    Four float32 bands in one file: 1 ``elevation`` (metres, positive up), 2
+    ``uncertainty`` (metres, 95 %, total), 3 ``flag`` (:data:`~.grid.FLAG_LEGEND`), 4
+    ``interpolation_uncertainty`` (metres, 95 %, its interpolation part). One file rather
+    than sidecars so the flag cannot be separated from its surface; float32 because a
+    TIFF's bands share one type. Nodata is NaN in every band (a finite sentinel such as
+    -9999 is a plausible ocean elevation). Pixel-is-area (``AREA_OR_POINT=Area``). The CRS
+    is compound: the horizontal CRS plus a vertical one, gravity-related height positive
+    up above the vertical datum (:mod:`tin_refine.products.vertical`); the dataset tags
+    state ``Z_POSITIVE=up``, ``VERTICAL_DATUM``, the uncertainty model and the flag values.
 ``bag`` (``.bag``)
     Bathymetry Attributed Grid through GDAL's BAG driver (``Create``, GDAL >= 3.2; the
-    GDAL in rasterio's wheels has it): band 1 elevation positive up, band 2 uncertainty
-    (``productUncert``), nodata 1 000 000 (BAG's), the ISO 19139 XML metadata the driver
-    builds, filled with the abstract, process step, vertical datum and uncertainty model.
+    GDAL in rasterio's wheels has it): band 1 elevation positive up, band 2 the total
+    uncertainty (``productUncert``), nodata 1 000 000 (BAG's) in both, also for
+    extrapolated cells (a BAG cell needs an uncertainty). The vertical CRS is a
+    ``VERT_CS`` with ``AXIS["gravity-related height",UP]``. The ISO 19139 metadata the
+    driver builds holds the abstract, process step (with the uncertainty model: the
+    interpolation part has no BAG layer, it is described there), citation, contact and
+    legal constraints from :class:`ProductMetadata`.
 ``s102`` (``.h5``)
-    IHO S-102 edition 3.0 (``INT.IHO.S-102.3.0.0``) through h5py: depth positive down,
-    fill value 1 000 000, a WGS 84 / UTM CRS (EPSG 326xx/327xx in the root's
-    ``horizontalCRS``), ``BathymetryCoverage/BathymetryCoverage.01/Group_001/values``
-    (compound ``depth``, ``uncertainty``; rows south to north), and
+    IHO S-102 edition 3.0 (``INT.IHO.S-102.3.0.0``) through h5py, laid out as s100py
+    writes it: depth positive down, fill value 1 000 000, a WGS 84 / UTM CRS (EPSG
+    326xx/327xx in the root's ``horizontalCRS``),
+    ``BathymetryCoverage/BathymetryCoverage.01/Group_001/values`` (compound ``depth``,
+    ``uncertainty``: the total; rows south to north), ``axisNames``, and
     ``QualityOfBathymetryCoverage`` whose id grid marks measured-adjacent (1) and
-    interpolated (2) cells, described in its ``featureAttributeTable``. No ISO metadata
-    exchange file is written beside it.
+    interpolated (2) cells, described in its ``featureAttributeTable`` (only
+    measured-adjacent cells are assessed as surveyed). Extrapolated cells are fill values.
+    S-102 has no place for the interpolation part; the discovery metadata beside it
+    (``MD_<name>.xml``) describes the model.
 ``nc`` (``.nc``)
-    GMT-readable netCDF (COARDS/CF, classic 64-bit-offset format, written directly by
-    numpy, so no netCDF library is needed): variables ``x``, ``y`` (cell centres, y
-    increasing) and ``z`` = elevation positive up, NaN fill, pixel registration
-    (``node_offset = 1``), the CRS as a CF ``crs`` variable with ``spatial_ref`` (GDAL
-    reads it). Beside it ``<stem>_std.nc``, the same grid of the 1-σ standard deviation
+    CF-1.8 netCDF (classic 64-bit-offset format, written directly by numpy, so no netCDF
+    library is needed), GMT-readable: variables ``x``, ``y`` (cell centres, y increasing),
+    ``z`` = elevation positive up first (GMT reads it; GDAL as ``NETCDF:file:z``), then
+    ``uncertainty``, ``interpolation_uncertainty`` (95 %) and ``flag`` (CF flag values),
+    NaN fill, the CRS as a CF grid mapping ``crs`` with its
+    projection parameters and WKT (``crs_wkt``, compound with the vertical CRS). Beside it
+    ``<stem>_std.nc``, the same grid of the 1-σ standard deviation
     (``uncertainty / 1.96``) for terrain-relative navigation: GMT reads one z per file.
 """
 
@@ -46,10 +58,19 @@ import numpy as np
 
 from ..errors import OutputError
 from ..io.atomic import atomic_path, check_output
-from .grid import FLAG_INTERPOLATED, FLAG_MEASURED, FLAG_NODATA, Grid
+from .grid import (
+    FLAG_EXTRAPOLATED,
+    FLAG_INTERPOLATED,
+    FLAG_LEGEND,
+    FLAG_MEASURED,
+    FLAG_NODATA,
+    Grid,
+)
+from .metadata import ProductMetadata
+from .vertical import compound_wkt, vertical_wkt1
 
 FORMATS = ("tif", "cog", "bag", "s102", "nc")
-_EXTENSIONS = {".tif": "tif", ".tiff": "tif", ".bag": "bag", ".h5": "s102", ".nc": "nc"}
+_EXTENSIONS = {".tif": "cog", ".tiff": "cog", ".bag": "bag", ".h5": "s102", ".nc": "nc"}
 
 #: Fill value of BAG and S-102 (both specifications fix it).
 BAG_NODATA = 1_000_000.0
@@ -105,10 +126,12 @@ def write_grid(
     format: str | None = None,
     overwrite: bool = False,
     inputs: Iterable[str | os.PathLike[str]] = (),
+    metadata: ProductMetadata | None = None,
 ) -> list[Path]:
     """Write ``grid`` to ``path`` in ``format`` (default: by extension); returns the files
     written. Atomic, refuses to replace an existing file without ``overwrite`` and never
-    writes over one of ``inputs``."""
+    writes over one of ``inputs``. ``metadata`` fills the BAG's and S-102's citation,
+    contact and licence."""
     fmt = check_grid_outputs(path, format, inputs, overwrite)
     writer = {
         "tif": write_geotiff,
@@ -117,7 +140,10 @@ def write_grid(
         "s102": write_s102,
         "nc": write_netcdf,
     }[fmt]
-    writer(grid, path, overwrite=overwrite)
+    if fmt in ("bag", "s102"):
+        writer(grid, path, overwrite=overwrite, metadata=metadata)
+    else:
+        writer(grid, path, overwrite=overwrite)
     return output_paths(path, fmt)
 
 
@@ -141,15 +167,34 @@ def sign_tags(grid: Grid) -> dict[str, str]:
         "Z_MEANING": "band 1 elevation above the vertical datum (depth = -elevation)",
         "VERTICAL_DATUM": _datum(grid),
         "VERTICAL_UNITS": "metre",
-        "UNCERTAINTY": "band 2, metres, 95% confidence: " + grid.model.describe(),
-        "FLAG_VALUES": f"band 3: {FLAG_MEASURED} measured-adjacent (a sounding in the cell or "
-        f"within one cell of its centre), {FLAG_INTERPOLATED} interpolated; nodata: no "
-        "water triangle",
+        "UNCERTAINTY": "band 2 total, band 4 its interpolation part, metres, 95% "
+        "confidence: " + grid.describe_uncertainty(),
+        "FLAG_VALUES": "band 3 " + FLAG_LEGEND,
         "GENERATOR": _generator(),
     }
 
 
 # ---------------------------------------------------------------------------- GeoTIFF
+
+
+#: The GeoTIFF's bands, in order (their descriptions).
+BAND_NAMES = ("elevation", "uncertainty", "flag", "interpolation_uncertainty")
+
+
+def _interpolation(grid: Grid) -> np.ndarray:
+    if grid.interpolation_uncertainty is None:
+        return np.full(grid.shape, np.nan, dtype=np.float32)
+    return grid.interpolation_uncertainty
+
+
+def _tiff_crs(grid: Grid):
+    """The grid's CRS compounded with its vertical CRS (height up), as rasterio takes it."""
+    if not grid.crs:
+        return None
+    from rasterio.crs import CRS
+
+    wkt = compound_wkt(grid.crs, grid.vertical_datum)
+    return CRS.from_wkt(wkt) if wkt else grid.crs
 
 
 def _flag_as_float(grid: Grid) -> np.ndarray:
@@ -166,10 +211,10 @@ def _write_tiff(grid: Grid, path: Path, driver: str, options: dict[str, str]) ->
         "driver": driver,
         "width": grid.nx,
         "height": grid.ny,
-        "count": 3,
+        "count": 4,
         "dtype": "float32",
         "nodata": np.nan,
-        "crs": grid.crs,
+        "crs": _tiff_crs(grid),
         "transform": Affine(grid.cell, 0.0, grid.x0, 0.0, -grid.cell, grid.y_top),
         **options,
     }
@@ -177,10 +222,11 @@ def _write_tiff(grid: Grid, path: Path, driver: str, options: dict[str, str]) ->
         dst.write(grid.elevation, 1)
         dst.write(grid.uncertainty, 2)
         dst.write(_flag_as_float(grid), 3)
+        dst.write(_interpolation(grid), 4)
         dst.update_tags(AREA_OR_POINT="Area", **sign_tags(grid))
-        for band, name in enumerate(("elevation", "uncertainty", "flag"), start=1):
+        for band, name in enumerate(BAND_NAMES, start=1):
             dst.set_band_description(band, name)
-        dst.units = ("metre", "metre", "")
+        dst.units = ("metre", "metre", "", "metre")
 
 
 def write_geotiff(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
@@ -214,16 +260,69 @@ def write_cog(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = Fal
 # ---------------------------------------------------------------------------- BAG
 
 
-def write_bag(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
+def _xml(text: str) -> str:
+    from xml.sax.saxutils import escape
+
+    return escape(text, {'"': "&quot;"})
+
+
+def _bag_citation(grid: Grid, meta: ProductMetadata) -> str:
+    """The ``gmd:CI_Citation`` of a BAG's identification: title, date, the source surveys
+    as identifiers and the responsible party."""
+    title = meta.title or f"Bathymetry gridded from a TIN by {_generator()}"
+    today = _dt.date.today().isoformat()
+    ids = "".join(
+        "<gmd:identifier><gmd:MD_Identifier><gmd:code><gco:CharacterString>"
+        f"{_xml(i)}</gco:CharacterString></gmd:code></gmd:MD_Identifier></gmd:identifier>"
+        for i in meta.survey_ids
+    )
+    party = ""
+    if meta.organisation or meta.individual:
+        party = (
+            "<gmd:citedResponsibleParty><gmd:CI_ResponsibleParty>"
+            f"<gmd:individualName><gco:CharacterString>{_xml(meta.individual or 'not given')}"
+            "</gco:CharacterString></gmd:individualName>"
+            f"<gmd:organisationName><gco:CharacterString>{_xml(meta.organisation or 'not given')}"
+            "</gco:CharacterString></gmd:organisationName>"
+            '<gmd:role><gmd:CI_RoleCode codeList="http://www.isotc211.org/2005/resources/'
+            f'Codelist/gmxCodelists.xml#CI_RoleCode" codeListValue="{meta.role}">'
+            f"{meta.role}</gmd:CI_RoleCode></gmd:role>"
+            "</gmd:CI_ResponsibleParty></gmd:citedResponsibleParty>"
+        )
+    return (
+        f"<gmd:CI_Citation><gmd:title><gco:CharacterString>{_xml(title)}"
+        "</gco:CharacterString></gmd:title><gmd:date><gmd:CI_Date><gmd:date>"
+        f"<gco:Date>{today}</gco:Date></gmd:date><gmd:dateType><gmd:CI_DateTypeCode "
+        'codeList="http://www.isotc211.org/2005/resources/Codelist/gmxCodelists.xml#'
+        'CI_DateTypeCode" codeListValue="creation">creation</gmd:CI_DateTypeCode>'
+        f"</gmd:dateType></gmd:CI_Date></gmd:date>{ids}{party}</gmd:CI_Citation>"
+    )
+
+
+def write_bag(
+    grid: Grid,
+    path: str | os.PathLike[str],
+    *,
+    overwrite: bool = False,
+    metadata: ProductMetadata | None = None,
+) -> None:
     """BAG 1.6 through GDAL (see the module notes): elevation positive up, uncertainty."""
     import rasterio
     from rasterio.transform import Affine
 
     if not grid.crs:
         raise OutputError(f"{path}: a BAG needs a CRS; the grid has none")
-    elevation = np.where(grid.valid, grid.elevation, np.float32(BAG_NODATA))
-    uncertainty = np.where(grid.valid, grid.uncertainty, np.float32(BAG_NODATA))
+    meta = metadata or ProductMetadata()
+    keep = grid.assessed
+    elevation = np.where(keep, grid.elevation, np.float32(BAG_NODATA))
+    uncertainty = np.where(keep, grid.uncertainty, np.float32(BAG_NODATA))
     datum = _datum(grid).replace('"', "'")
+    abstract = meta.abstract or (
+        "Gridded bathymetry: linear interpolation of a conforming Delaunay TIN at cell "
+        f"centres by {_generator()}. Elevation positive up, metres, vertical datum {datum}. "
+        "Cells with no sounding within the stated max distance (extrapolated) are nodata."
+    )
+    not_given = "not given (tin-refine --metadata)"
     profile = {
         "driver": "BAG",
         "width": grid.nx,
@@ -233,17 +332,22 @@ def write_bag(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = Fal
         "nodata": BAG_NODATA,
         "crs": grid.crs,
         "transform": Affine(grid.cell, 0.0, grid.x0, 0.0, -grid.cell, grid.y_top),
-        "VAR_ABSTRACT": "Gridded bathymetry: linear interpolation of a conforming Delaunay "
-        f"TIN at cell centres by {_generator()}. Elevation positive up, metres, "
-        f"vertical datum {datum}.",
+        "VAR_ABSTRACT": abstract,
         "VAR_PROCESS_STEP_DESCRIPTION": "Soundings, breaklines and coastlines triangulated "
         "as a conforming Delaunay TIN (ETCM); TIN linearly interpolated at each cell "
-        "centre; uncertainty: " + grid.model.describe(),
+        "centre; uncertainty band: " + grid.describe_uncertainty(),
         "VAR_VERTICAL_UNCERT_CODE": "productUncert",
-        "VAR_VERT_WKT": f'VERT_CS["{datum}",VERT_DATUM["{datum}",2005],UNIT["metre",1]]',
-        "VAR_ORGANISATION_NAME": "unknown",
-        "VAR_INDIVIDUAL_NAME": "unknown",
-        "VAR_POSITION_NAME": "unknown",
+        "VAR_VERT_WKT": vertical_wkt1(grid.vertical_datum),
+        "VAR_ORGANISATION_NAME": meta.organisation or not_given,
+        "VAR_INDIVIDUAL_NAME": meta.individual or not_given,
+        "VAR_POSITION_NAME": meta.position or not_given,
+        "VAR_CONTACT_ROLE": meta.role,
+        "VAR_RESTRICTION_CODE": "otherRestrictions",
+        "VAR_RESTRICTION_OTHER_CONSTRAINTS": (
+            f"licence: {meta.licence}" if meta.licence else "licence " + not_given
+        )
+        + "; not for navigation unless the producing office states otherwise",
+        "VAR_XML_IDENTIFICATION_CITATION": _bag_citation(grid, meta),
     }
     with (
         atomic_path(Path(path), overwrite=overwrite) as tmp,
@@ -396,13 +500,29 @@ def _container_attrs(data_coding_format: int) -> dict:
     }
 
 
-def write_s102(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
+#: S-102 file names (S-102 3.0 §12.1): "102", a four-character producer code, up to 12
+#: characters of identifier, ".h5".
+S102_NAME = re.compile(r"102[A-Z0-9]{4}[A-Z0-9_]{1,12}\.[hH]5")
+
+
+def s102_name_ok(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path``'s file name follows the S-102 pattern :data:`S102_NAME`."""
+    return S102_NAME.fullmatch(Path(path).name) is not None
+
+
+def write_s102(
+    grid: Grid,
+    path: str | os.PathLike[str],
+    *,
+    overwrite: bool = False,
+    metadata: ProductMetadata | None = None,
+) -> None:
     """IHO S-102 edition 3.0 through h5py (see the module notes)."""
     import h5py
 
     epsg = utm_epsg(grid.crs)
     datum = s100_vertical_datum(grid.vertical_datum)
-    valid = grid.valid[::-1]  # S-102 rows run south to north
+    valid = grid.assessed[::-1]  # S-102 rows run south to north
     values = np.empty(grid.shape, dtype=[("depth", "<f4"), ("uncertainty", "<f4")])
     values["depth"] = np.where(valid, grid.depth[::-1], np.float32(S102_FILL))
     values["uncertainty"] = np.where(valid, grid.uncertainty[::-1], np.float32(S102_FILL))
@@ -424,7 +544,7 @@ def _s102_root(f, grid: Grid, epsg: int, datum: int, now: _dt.datetime) -> None:
         "verticalCS": np.int32(6498),  # EPSG: depth, metres, positive down
         "verticalCoordinateBase": np.uint8(2),  # vertical datum
         "verticalDatumReference": np.uint8(1),  # the S-100 vertical datum list
-        "verticalDatum": np.int32(datum),
+        "verticalDatum": np.uint16(datum),
     }
     bounds = _geographic_bounds(grid, epsg)
     if bounds is not None:
@@ -467,8 +587,15 @@ def _s102_feature_information(f) -> None:
 
 
 def _s102_bathymetry(f, grid: Grid, values: np.ndarray, now: _dt.datetime) -> None:
+    import h5py
+
     container = f.create_group("BathymetryCoverage")
     _set(container, **_container_attrs(2))
+    container.create_dataset(
+        "axisNames",
+        data=np.array(["Easting", "Northing"], dtype=object),
+        dtype=h5py.string_dtype("utf-8"),
+    )
     instance = container.create_group("BathymetryCoverage.01")
     _set(instance, **_grid_instance_attrs(grid))
     group = instance.create_group("Group_001")
@@ -493,12 +620,13 @@ def _s102_quality(f, grid: Grid, quality: np.ndarray) -> None:
     text = h5py.string_dtype("utf-8")
     table = np.array(
         [
-            (FLAG_MEASURED, 1, 0, 0, 1, 3, "tin-refine: sounding in or within one cell"),
-            (FLAG_INTERPOLATED, 1, 0, 0, 0, 3, "tin-refine: interpolated on the TIN"),
+            (FLAG_MEASURED, 1, 0, 0, 1, 3, "tin-refine: a sounding in or next to the cell"),
+            # Interpolated between soundings: not a surveyed value (3: unassessed).
+            (FLAG_INTERPOLATED, 3, 0, 0, 0, 3, "tin-refine: interpolated on the TIN"),
         ],
         dtype=[
             ("id", "<u4"),
-            ("dataAssessment", "u1"),  # 1: assessed
+            ("dataAssessment", "u1"),  # 1: assessed, 3: unassessed
             ("featuresDetected.significantFeaturesDetected", "u1"),
             ("fullSeafloorCoverageAchieved", "u1"),
             ("bathyCoverage", "u1"),  # 1: a measurement is at hand, 0: interpolated
@@ -521,7 +649,7 @@ def _s102_quality(f, grid: Grid, quality: np.ndarray) -> None:
 # bytes. Version 2 (64-bit offsets) allows files past 2 GiB.
 
 _NC_DIMENSION, _NC_VARIABLE, _NC_ATTRIBUTE = 0x0A, 0x0B, 0x0C
-_NC_TYPES = {"S1": 2, ">i4": 4, ">f4": 5, ">f8": 6}
+_NC_TYPES = {"|i1": 1, "S1": 2, ">i4": 4, ">f4": 5, ">f8": 6}
 
 
 def _pad4(data: bytes) -> bytes:
@@ -543,7 +671,8 @@ def _nc_attrs(attrs: dict) -> bytes:
             out.append(_nc_name(name) + struct.pack(">ii", 2, len(raw)) + _pad4(raw))
             continue
         arr = np.atleast_1d(np.asarray(value))
-        kind = ">f8" if arr.dtype == np.float64 else ">f4" if arr.dtype == np.float32 else ">i4"
+        kinds = {np.dtype(np.float64): ">f8", np.dtype(np.float32): ">f4", np.dtype(np.int8): "|i1"}
+        kind = kinds.get(arr.dtype, ">i4")
         arr = arr.astype(kind)
         out.append(
             _nc_name(name) + struct.pack(">ii", _NC_TYPES[kind], arr.size) + _pad4(arr.tobytes())
@@ -582,64 +711,131 @@ def _nc_write(path: Path, dims: dict[str, int], gattrs: dict, variables: list) -
             out.write(b"\0" * (-data.nbytes % 4))
 
 
-def _nc_grid(grid: Grid, values: np.ndarray, path: Path, long_name: str, meaning: str) -> None:
-    x, y = grid.cell_centres()
-    xmin, ymin, xmax, ymax = grid.bounds
-    z = np.ascontiguousarray(values[::-1], dtype=">f4")  # rows south to north
+def _nc_range(values: np.ndarray) -> np.ndarray:
     finite = values[np.isfinite(values)]
-    zrange = [float(finite.min()), float(finite.max())] if finite.size else [np.nan, np.nan]
-    wkt = _wkt(grid.crs)
+    if not finite.size:
+        return np.array([np.nan, np.nan], dtype=np.float32)
+    return np.array([finite.min(), finite.max()], dtype=np.float32)
+
+
+def _nc_crs_attrs(grid: Grid) -> dict:
+    """The CF grid mapping of the grid's CRS (projection parameters, ``crs_wkt`` with the
+    vertical CRS, ``spatial_ref`` for GDAL); an empty mapping without pyproj."""
+    try:
+        import pyproj
+    except ImportError:
+        return {}
+    if not grid.crs:
+        return {}
+    cf = pyproj.CRS.from_user_input(grid.crs).to_cf()
+    attrs = {k: (np.float64(v) if isinstance(v, float) else str(v)) for k, v in cf.items()}
+    compound = compound_wkt(grid.crs, grid.vertical_datum)
+    if compound:
+        attrs["crs_wkt"] = compound
+        attrs["geopotential_datum_name"] = _datum(grid)
+    attrs["spatial_ref"] = str(cf.get("crs_wkt", ""))
+    return attrs
+
+
+def _nc_band(values: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(values[::-1], dtype=">f4")  # rows south to north
+
+
+def _nc_grid(grid: Grid, bands: list[tuple[str, np.ndarray, dict]], path: Path, title: str) -> None:
+    """A CF-1.8 netCDF of ``bands`` (name, (ny, nx) array, attributes), the first read by
+    GMT."""
+    x, y = grid.cell_centres()
     gattrs = {
-        "Conventions": "CF-1.7, COARDS",
-        "title": f"{long_name} gridded from a TIN by {_generator()}",
+        "Conventions": "CF-1.8",
+        "title": f"{title} gridded from a TIN by {_generator()}",
+        "institution": "not given",
+        "source": "conforming Delaunay TIN, linear interpolation at cell centres",
         "history": f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%dT%H:%M:%SZ} {_generator()}",
-        "node_offset": np.int32(1),  # pixel registration: values are cell means at centres
+        "references": "tin-refine README, section The DEM's uncertainty",
+        "comment": "Not for navigation unless the producing office states otherwise.",
+        # No GMT node_offset: with it GMT and GDAL read actual_range as cell edges, where
+        # CF has it the coordinate values' range (the cell centres).
         "vertical_datum": _datum(grid),
-        "z_meaning": meaning,
+        "flag_legend": FLAG_LEGEND,
     }
-    crs_attrs = {"grid_mapping_name": "unknown"}
-    if wkt:
-        crs_attrs = {"spatial_ref": wkt, "crs_wkt": wkt}
     variables = [
-        ("crs", (), crs_attrs, np.zeros(1, dtype=">i4")),
-        ("x", ("x",), {"long_name": "x", "standard_name": "projection_x_coordinate",
-                       "units": "m", "actual_range": np.array([xmin, xmax])},
+        ("crs", (), _nc_crs_attrs(grid), np.zeros(1, dtype=">i4")),
+        ("x", ("x",), {"long_name": "x coordinate of projection (cell centre)",
+                       "standard_name": "projection_x_coordinate", "axis": "X",
+                       "units": "m", "actual_range": np.array([x[0], x[-1]])},
          x.astype(">f8")),
-        ("y", ("y",), {"long_name": "y", "standard_name": "projection_y_coordinate",
-                       "units": "m", "actual_range": np.array([ymin, ymax])},
+        ("y", ("y",), {"long_name": "y coordinate of projection (cell centre)",
+                       "standard_name": "projection_y_coordinate", "axis": "Y",
+                       "units": "m", "actual_range": np.array([y[-1], y[0]])},
          y[::-1].astype(">f8")),
-        ("z", ("y", "x"), {"long_name": long_name, "units": "m", "grid_mapping": "crs",
-                           "_FillValue": np.float32(np.nan), "comment": meaning,
-                           "actual_range": np.array(zrange)}, z),
     ]  # fmt: skip
+    for name, values, attrs in bands:
+        attrs = {"grid_mapping": "crs", **attrs}
+        if values.dtype == np.int8:
+            data = np.ascontiguousarray(values[::-1], dtype="|i1")
+        else:
+            data = _nc_band(values)
+            attrs.update(_FillValue=np.float32(np.nan), actual_range=_nc_range(values))
+        variables.append((name, ("y", "x"), attrs, data))
     _nc_write(path, {"x": grid.nx, "y": grid.ny}, gattrs, variables)
 
 
-def _wkt(crs: str | None) -> str | None:
-    if not crs:
-        return None
-    as_wkt = crs if crs.lstrip().upper().startswith(("PROJCS", "GEOGCS", "COMPD")) else None
-    try:
-        import pyproj
-        from pyproj.exceptions import CRSError
-    except ImportError:
-        return as_wkt
-    try:
-        return pyproj.CRS.from_user_input(crs).to_wkt("WKT1_GDAL")
-    except CRSError:
-        return as_wkt
+def _nc_flag(grid: Grid) -> np.ndarray:
+    return grid.flag.astype(np.int8)  # 0 where nodata: the fill value
 
 
 def write_netcdf(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
-    """GMT-readable netCDF of the elevation, and ``<stem>_std.nc`` of the 1-σ standard
-    deviation (see the module notes). Both are renamed into place only when both are
-    written."""
+    """CF-1.8 netCDF of the elevation, its uncertainty bands and flag, and
+    ``<stem>_std.nc`` of the 1-σ standard deviation (see the module notes). Both are
+    renamed into place only when both are written."""
     path = Path(path)
+    datum = _datum(grid)
+    described = grid.describe_uncertainty()
+    z = (
+        "z",
+        grid.elevation,
+        {
+            "long_name": f"elevation above {datum}",
+            "standard_name": "height_above_geopotential_datum",
+            "units": "m",
+            "positive": "up",
+            "comment": f"elevation above {datum}, metres, positive up (depth = -z)",
+            "ancillary_variables": "uncertainty interpolation_uncertainty flag",
+        },
+    )
+    uncertainty = (
+        "uncertainty",
+        grid.uncertainty,
+        {"long_name": "95% vertical uncertainty of z (total)", "units": "m",
+         "comment": described},
+    )  # fmt: skip
+    interp = (
+        "interpolation_uncertainty",
+        _interpolation(grid),
+        {"long_name": "95% vertical uncertainty of z, interpolation part", "units": "m"},
+    )
+    flag = (
+        "flag",
+        _nc_flag(grid),
+        {
+            "long_name": "how the cell's value was obtained",
+            "flag_values": np.array(
+                [FLAG_MEASURED, FLAG_INTERPOLATED, FLAG_EXTRAPOLATED], dtype=np.int8
+            ),
+            "flag_meanings": "measured_adjacent interpolated extrapolated",
+            "_FillValue": np.int8(FLAG_NODATA),
+            "comment": FLAG_LEGEND,
+        },
+    )
+    std = (
+        "z",
+        grid.std,
+        {"long_name": "1-sigma vertical standard deviation of the elevation", "units": "m",
+         "comment": "95% uncertainty / 1.96; " + described},
+    )  # fmt: skip
     with (
         atomic_path(std_path(path), overwrite=overwrite) as tmp_std,
         atomic_path(path, overwrite=overwrite) as tmp,
     ):
-        meaning = f"elevation above {_datum(grid)}, metres, positive up (depth = -z)"
-        _nc_grid(grid, grid.elevation, tmp, "elevation", meaning)
-        meaning = "1-sigma vertical standard deviation of z, metres (95% uncertainty / 1.96)"
-        _nc_grid(grid, grid.std, tmp_std, "standard deviation", meaning)
+        _nc_grid(grid, [z, uncertainty, interp, flag], tmp, "elevation")
+        _nc_grid(grid, [std], tmp_std, "standard deviation")
