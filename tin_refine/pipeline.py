@@ -165,8 +165,11 @@ def build_tin(
     surface = _compact(survey, tin, z, source, lines, keep)
     timings["total"] = time.perf_counter() - total_start
 
-    # The surface keeps only vertices of water triangles: the soundings it lost are outside.
+    # The surface keeps only vertices of water triangles: the soundings it lost are outside,
+    # and so are Steiner points the engine put on a line that lies wholly on land (one on
+    # the bundled sample): the count reported is the surface's, as in its vertex layer.
     soundings_kept = int((surface.source == _SOURCE["sounding"]).sum())
+    steiner_kept = int((surface.source == _SOURCE["steiner"]).sum())
     report = {
         "soundings_read": snd.n_read,
         "soundings_merged": snd.n_merged,
@@ -176,7 +179,8 @@ def build_tin(
         "line_vertices_snapped": lines.n_snapped,
         "zero_length_segments_dropped": lines.n_zero_length,
         "constraint_segments": len(lines.segments),
-        "steiner_added": int(tin.n_steiner),
+        "steiner_added": steiner_kept,
+        "steiner_outside_domain": int(tin.n_steiner) - steiner_kept,
         "crossing_vertices": int(tin.n_crossing_vertices),
         "vertices": surface.n_vertices,
         "triangles": surface.n_triangles,
