@@ -57,7 +57,7 @@ def caption(summary: dict) -> str:
     )
 
 
-CAPTION = re.compile(r"(<!-- sample-caption[^>]*-->\n).*?(\n<!-- /sample-caption -->)", re.S)
+CAPTION = re.compile(r"(<!-- sample-caption[^>]*-->\n).*?(\n<!-- /sample-caption -->)", re.DOTALL)
 
 
 def with_caption(readme: str, summary: dict) -> str:

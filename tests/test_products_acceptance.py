@@ -47,7 +47,7 @@ def test_one_count_of_steiner_points(sample):
     import pyogrio
 
     summary = json.loads((sample / "tin.json").read_text())
-    meta, _, _, fields = pyogrio.raw.read(
+    _, _, _, fields = pyogrio.raw.read(
         str(sample / "tin.gpkg"), layer="vertices", read_geometry=False, columns=["source"]
     )
     in_layer = int((np.asarray(fields[0]) == "steiner").sum())
@@ -104,11 +104,16 @@ def test_geotiff_is_a_valid_cog_with_a_vertical_crs(sample):
     vertical = crs.sub_crs_list[1]
     assert vertical.axis_info[0].direction == "up" and "MLLW" in vertical.name
     validator = "osgeo_utils.samples.validate_cloud_optimized_geotiff"
-    if not SYS_PY.exists() or subprocess.run(
-        [str(SYS_PY), "-c", f"import {validator}"], capture_output=True
-    ).returncode:
+    if (
+        not SYS_PY.exists()
+        or subprocess.run(
+            [str(SYS_PY), "-c", f"import {validator}"], check=False, capture_output=True
+        ).returncode
+    ):
         pytest.skip("GDAL's COG validator (Debian's python3-gdal) is not installed")
-    r = subprocess.run([str(SYS_PY), "-m", validator, str(out)], capture_output=True, text=True)
+    r = subprocess.run(
+        [str(SYS_PY), "-m", validator, str(out)], check=False, capture_output=True, text=True
+    )
     assert r.returncode == 0, r.stdout + r.stderr
 
 
@@ -121,6 +126,7 @@ def test_netcdf_passes_the_cf_checker(sample):
     for path in (out, out.with_name("dem_std.nc")):
         r = subprocess.run(
             [checker, "--test", "cf:1.8", "--criteria", "strict", str(path)],
+            check=False,
             capture_output=True,
             text=True,
         )
@@ -146,7 +152,9 @@ def hyo2_python() -> tuple[str, dict] | None:
     for py in candidates:
         if extra:
             env["PYTHONPATH"] = extra
-        r = subprocess.run([py, "-c", "import hyo2.bag.bag"], capture_output=True, env=env)
+        r = subprocess.run(
+            [py, "-c", "import hyo2.bag.bag"], check=False, capture_output=True, env=env
+        )
         if r.returncode == 0:
             return py, env
     return None
@@ -171,11 +179,13 @@ def test_bag_has_a_height_axis_metadata_and_passes_hyo2_bag(sample):
     if found is None:
         pytest.skip("hyo2.bag is not installed (see .ci/run)")
     py, env = found
-    check = (
+    script = (
         "import sys; from hyo2.bag.bag import BAGFile; b = BAGFile(sys.argv[1]); "
         "ok = b.validate_metadata(); print(b.validation_info()); sys.exit(0 if ok else 1)"
     )
-    r = subprocess.run([py, "-c", check, str(out)], capture_output=True, text=True, env=env)
+    r = subprocess.run(
+        [py, "-c", script, str(out)], check=False, capture_output=True, text=True, env=env
+    )
     assert r.returncode == 0, r.stdout + r.stderr
 
 
