@@ -864,7 +864,7 @@ def test_triangle_attributes_are_the_gpkg_writers():
 # --- TIN to DEM and Contours / depth areas, on the TIN the plugin built ----------------------
 
 GRID_CELL = 5.0
-DEM_BANDS = ("elevation", "uncertainty", "flag")
+DEM_BANDS = ("elevation", "uncertainty", "flag", "interpolation_uncertainty")  # as the CLI
 
 
 def gpkg_table(path: Path, table: str) -> str:
@@ -965,25 +965,27 @@ def test_tin_to_dem_geotiff(harbour_tin):
     )
     assert results["OUTPUT_DEM"] == str(path)
     dem = read_dem(path)
-    assert dem["count"] == 3 and dem["types"] == ["Float32"] * 3
+    assert dem["count"] == 4 and dem["types"] == ["Float32"] * 4
     assert dem["epsg"] == "32618"
     x0, cell, _, y_top, _, neg = dem["geotransform"]
     assert (cell, neg) == (GRID_CELL, -GRID_CELL)
     assert x0 % GRID_CELL == 0 and y_top % GRID_CELL == 0  # the TIN's extent, snapped
     assert dem["size"] == (results["NX"], results["NY"])
     assert all(np.isnan(v) for v in dem["nodata"])
-    assert dem["names"] == list(DEM_BANDS) and dem["units"] == ["metre", "metre", ""]
-    assert dem["blocks"] == [[256, 256]] * 3
+    assert dem["names"] == list(DEM_BANDS) and dem["units"] == ["metre", "metre", "", "metre"]
+    assert dem["blocks"] == [[256, 256]] * 4
     assert dem["structure"]["COMPRESSION"] == "DEFLATE"
     meta = dem["metadata"]
     assert meta["Z_POSITIVE"] == "up" and meta["VERTICAL_UNITS"] == "metre"
     assert meta["AREA_OR_POINT"] == "Area" and "VERTICAL_DATUM" in meta
     assert "S-44 order 1a" in meta["UNCERTAINTY"]
-    elevation, uncertainty, flag = dem["arrays"]
+    elevation, uncertainty, flag, interpolation = dem["arrays"]
     valid = ~np.isnan(elevation)
     assert valid.sum() == results["VALID_CELLS"] > 0
-    assert (np.isnan(uncertainty) == ~valid).all() and (np.isnan(flag) == ~valid).all()
-    assert set(np.unique(flag[valid])) == {1.0, 2.0}
+    assessed = valid & (flag != 3)
+    assert (np.isnan(uncertainty) == ~assessed).all() and (np.isnan(flag) == ~valid).all()
+    assert (np.isnan(interpolation) == ~assessed).all()
+    assert set(np.unique(flag[valid])) <= {1.0, 2.0, 3.0}
     assert (flag == 1).sum() == results["MEASURED_ADJACENT_CELLS"]
     assert -12.5 < np.nanmin(elevation) and np.nanmax(elevation) <= 0.0  # the harbour's water
     # the build's own DEM (OUTPUT_DEM + CELL_SIZE of tin_refine:buildtin) is this one
