@@ -12,6 +12,7 @@ interrupted command leaves none of its outputs. An existing output is replaced o
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -66,6 +67,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     return int(summary.get("exit_code", 0)) if isinstance(summary, dict) else 0
 
 
+_exit_silenced = False
+
+
+def _silence_native_exit() -> None:
+    """After a failed write, native libraries may still print at process exit (HDF5 says
+    "infinite loop closing library" for the objects GDAL's BAG driver left open when its
+    write failed): the failure is said in one line, so fd 2 goes to /dev/null once
+    Python's own exit handlers run (before the C library's, where HDF5 closes)."""
+    import atexit
+
+    global _exit_silenced
+    if _exit_silenced:
+        return
+    _exit_silenced = True
+
+    def silence() -> None:
+        try:
+            sys.stderr.flush()
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, 2)
+        except OSError:
+            pass
+
+    atexit.register(silence)
+
+
 def _failed(exc: BaseException, verbose: bool) -> int:
     """Prints the one line for ``exc`` (re-raises it with ``-v``); the exit code."""
     signum = signals.signal_of(exc)
@@ -75,6 +102,7 @@ def _failed(exc: BaseException, verbose: bool) -> int:
         return signals.EXIT_CODES[signum]
     if verbose:
         raise exc
+    _silence_native_exit()
     if isinstance(exc, ImportError) and (exc.name or "").split(".")[0] in IO_MODULES:
         message = missing_module_message(exc.name.split(".")[0])
         print(f"tin-refine: error: {message}", file=sys.stderr)

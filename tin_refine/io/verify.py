@@ -161,7 +161,7 @@ def _gpkg(path: Path) -> None:
     _vector(path)
 
 
-def _raster(path: Path) -> None:
+def _raster(path: Path | str) -> None:
     """GDAL opens it and reads the last block of every band (written last)."""
     import rasterio
     from rasterio.windows import Window
@@ -198,10 +198,14 @@ def _netcdf(path: Path) -> None:
     if not (head[:4] in (b"CDF\x01", b"CDF\x02") or head.startswith(_HDF5_MAGIC)):
         raise Unreadable("not a netCDF file")
     try:
-        import rasterio  # noqa: F401
+        import rasterio
     except ImportError:
         return
-    _raster(path)
+    # A file of several grid variables opens as subdatasets, one per variable.
+    with rasterio.open(path) as src:
+        parts = list(src.subdatasets) if not src.count else []
+    for part in parts or [path]:
+        _raster(part)
 
 
 def _json(path: Path) -> None:
