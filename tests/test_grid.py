@@ -439,3 +439,24 @@ def test_kernel_bands_are_what_was_asked_for():
     bad[3] = np.nan
     with pytest.raises(InputError, match=r"vertex_uncertainty\[3\]"):
         kernels.grid_tin(*args, bands=("uncertainty",), model=model, vertex_uncertainty=bad)
+
+
+def test_a_tin_without_known_soundings_takes_every_vertex_as_data():
+    """A TIN whose vertex sources are unknown (read without its vertex layer, as the QGIS
+    plugin may): the model is fitted on every vertex, distances are from every vertex,
+    and no cell claims a sounding beside it. (It used to be refused: 0 soundings.)"""
+    tin = surface(hole=None, sounding_every=1)
+    unknown = SurfaceTin(
+        vertices=tin.vertices, z=tin.z, triangles=tin.triangles,
+        source=np.full(tin.n_vertices, VERTEX_SOURCES.index("steiner"), dtype=np.uint8),
+        constraint_edges=tin.constraint_edges, constraint_kind=tin.constraint_kind,
+        crs=tin.crs, vertical_datum=tin.vertical_datum,
+    )  # fmt: skip
+    known, bare = grid_surface(tin, 2.0), grid_surface(unknown, 2.0)
+    np.testing.assert_array_equal(known.elevation, bare.elevation)
+    assert FLAG_MEASURED in known.flag and FLAG_MEASURED not in bare.flag
+    np.testing.assert_array_equal(
+        bare.flag == FLAG_INTERPOLATED, np.isin(known.flag, [FLAG_MEASURED, FLAG_INTERPOLATED])
+    )
+    np.testing.assert_array_equal(known.uncertainty, bare.uncertainty)
+    assert "no vertex is known as a sounding" in bare.interpolation.method

@@ -912,6 +912,9 @@ def read_dem(path: Path) -> dict:
         "size": (ds.RasterXSize, ds.RasterYSize),
         "geotransform": ds.GetGeoTransform(),
         "epsg": ds.GetSpatialRef().GetAuthorityCode(None) if ds.GetSpatialRef() else None,
+        "wkt": ds.GetSpatialRef().ExportToWkt(["FORMAT=WKT2_2019"]) if ds.GetSpatialRef() else None,
+        "layout": ds.GetMetadataItem("LAYOUT", "IMAGE_STRUCTURE"),
+        "overviews": [b.GetOverviewCount() for b in bands],
         "metadata": ds.GetMetadata(),
         "structure": ds.GetMetadata("IMAGE_STRUCTURE"),
         "nodata": [b.GetNoDataValue() for b in bands],
@@ -973,7 +976,7 @@ def test_tin_to_dem_geotiff(harbour_tin):
     assert dem["size"] == (results["NX"], results["NY"])
     assert all(np.isnan(v) for v in dem["nodata"])
     assert dem["names"] == list(DEM_BANDS) and dem["units"] == ["metre", "metre", "", "metre"]
-    assert dem["blocks"] == [[256, 256]] * 4
+    assert dem["blocks"] == [[512, 512]] * 4 and dem["layout"] == "COG"
     assert dem["structure"]["COMPRESSION"] == "DEFLATE"
     meta = dem["metadata"]
     assert meta["Z_POSITIVE"] == "up" and meta["VERTICAL_UNITS"] == "metre"
@@ -1014,8 +1017,9 @@ def test_tin_to_dem_equals_cli_grid(harbour_tin, tmp_path):
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     ours, cli = read_dem(mine), read_dem(theirs)
-    for key in ("count", "size", "geotransform", "epsg", "metadata", "nodata", "types", "blocks",
-                "names", "units"):  # fmt: skip
+    assert ours["layout"] == "COG"
+    for key in ("count", "size", "geotransform", "epsg", "wkt", "metadata", "nodata", "types",
+                "blocks", "names", "units", "overviews"):  # fmt: skip
         if key == "nodata":
             assert all(np.isnan(ours[key])) and all(np.isnan(cli[key]))
         else:
@@ -1048,13 +1052,16 @@ def test_tin_to_dem_without_vertices_extent_and_template(harbour_tin, tmp_path):
         {**tin_inputs(tin, vertices=False), "CELL_SIZE": GRID_CELL, "OUTPUT_DEM": str(bare)},
         feedback=feedback,
     )
-    assert any("no vertex counts as a sounding" in i for i in feedback.infos)
+    assert any("no vertex is known as a sounding" in i for i in feedback.infos)
     dem = read_dem(bare)
-    # the surface is the same; without sources no cell is measured-adjacent
+    # the surface is the same; without sources no cell is measured-adjacent, and every
+    # vertex stands for a sounding: uncertainty wherever the flag is 2, none where 3
     np.testing.assert_array_equal(dem["arrays"][0], full["arrays"][0])
     flag = dem["arrays"][2]
-    assert set(np.unique(flag[~np.isnan(flag)])) == {2.0}
-    np.testing.assert_array_equal(np.isnan(dem["arrays"][1]), np.isnan(full["arrays"][1]))
+    assert 2.0 in set(np.unique(flag[~np.isnan(flag)])) <= {2.0, 3.0}
+    assert np.isfinite(dem["arrays"][1][flag == 2]).all()
+    assert np.isnan(dem["arrays"][1][flag == 3]).all()
+    assert np.array_equal(np.isnan(dem["arrays"][0]), np.isnan(flag))
 
     # an extent: the grid starts at its corner, the cells are the full grid's
     x0, _, _, y_top, _, _ = full["geotransform"]

@@ -1,25 +1,27 @@
-"""A gridded surface (DEM) of a TIN, written as GeoTIFF through QGIS's own GDAL.
+"""A gridded surface (DEM) of a TIN, written as a Cloud-Optimized GeoTIFF through QGIS's
+own GDAL.
 
 Gridding is the core's ``tin_refine.products.grid.grid_surface`` (numpy and the engine's
 ``grid_tin``; its only rasterio use, reading a template, is not called here: a template's
 geometry is read with QGIS's GDAL instead). The file is what the command line's
 ``tin-refine grid`` writes for ``.tif`` (``tin_refine/products/rasters.py``, there with
-rasterio): three float32 bands ``elevation`` (metres, positive up), ``uncertainty``
-(metres, 95 %) and ``flag`` (1 measured-adjacent, 2 interpolated), NaN nodata in every
-band, tiled 256 x 256, DEFLATE with the floating-point predictor, ``AREA_OR_POINT=Area``
-and the same dataset tags (``Z_POSITIVE``, ``VERTICAL_DATUM``, ``VERTICAL_UNITS``, the
-uncertainty model, the flag values; ``rasters.sign_tags``, imported: that module pulls in
-rasterio, h5py and pyproj only inside its writers). Written to a temporary file beside the
-target and renamed into place, so a failure leaves nothing behind.
+rasterio): a COG (512 x 512 tiles, DEFLATE with the predictor, nearest-neighbour
+overviews) of four float32 bands ``elevation`` (metres, positive up), ``uncertainty``
+(metres, 95 %), ``flag`` (1 measured-adjacent, 2 interpolated, 3 extrapolated) and
+``interpolation_uncertainty`` (metres, 95 %), NaN nodata in every band,
+``AREA_OR_POINT=Area`` and the same dataset tags (``Z_POSITIVE``, ``VERTICAL_DATUM``,
+``VERTICAL_UNITS``, the uncertainty model, the flag values; ``rasters.sign_tags``,
+imported: that module pulls in rasterio, h5py and pyproj only inside its writers).
+Written under the command line's output rule (``tin_refine.io.atomic``), so a failure
+leaves nothing behind. One difference: the command line's CRS is compound (the height CRS
+of the vertical datum, through pyproj, which is not imported inside QGIS); here the datum
+is the ``VERTICAL_DATUM`` tag.
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -34,13 +36,13 @@ from tin_refine.products.grid import (
 )
 from tin_refine.products.rasters import BAND_NAMES as GEOTIFF_BANDS
 
-#: GeoTIFF creation options of the command line's writer (``rasters.write_geotiff``).
-GTIFF_OPTIONS = (
-    "TILED=YES",
-    "BLOCKXSIZE=256",
-    "BLOCKYSIZE=256",
+#: Creation options of the command line's Cloud-Optimized GeoTIFF (``rasters.write_cog``,
+#: what ``tin-refine grid`` writes for ``.tif``).
+COG_OPTIONS = (
     "COMPRESS=DEFLATE",
-    "PREDICTOR=3",
+    "PREDICTOR=YES",
+    "BLOCKSIZE=512",
+    "OVERVIEW_RESAMPLING=NEAREST",
     "BIGTIFF=IF_SAFER",
 )
 # The command line's GeoTIFF bands, in its order.
@@ -158,71 +160,69 @@ def summary(g: Grid) -> dict:
 
 
 def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
-    """The GeoTIFF of ``g`` at ``path`` (replaced if it exists), atomically. ``crs_wkt``:
-    the CRS as WKT (default: ``g.crs`` as GDAL reads it)."""
+    """The Cloud-Optimized GeoTIFF of ``g`` at ``path`` (replaced if it exists) under the
+    command line's output rule (``tin_refine.io.atomic``: a temporary beside the target,
+    read back, renamed). ``crs_wkt``: the CRS as WKT (default: ``g.crs``)."""
+    from tin_refine.io.atomic import atomic_path
     from tin_refine.products.rasters import sign_tags
 
     target = Path(path)
     check_destination(str(target))
-    fd, name = tempfile.mkstemp(
-        prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=target.parent
-    )
-    os.close(fd)
-    tmp = Path(name)
-    tmp.unlink()  # GDAL creates the file itself
-    try:
+    with atomic_path(target, overwrite=True) as tmp:
         _write(g, tmp, {"AREA_OR_POINT": "Area", **sign_tags(g)}, crs_wkt)
-        os.replace(tmp, target)
-    finally:
-        for leftover in (tmp, tmp.with_name(tmp.name + ".aux.xml")):
-            with contextlib.suppress(OSError):
-                leftover.unlink()
+
+
+def _crs_wkt(g: Grid, path: Path) -> str | None:
+    """The horizontal CRS as GDAL reads it. (The command line compounds it with the height
+    CRS of the vertical datum through pyproj, which is not imported inside QGIS: here the
+    datum is the ``VERTICAL_DATUM`` tag only.)"""
+    from osgeo import osr
+
+    if not g.crs:
+        return None
+    srs = osr.SpatialReference()
+    if srs.SetFromUserInput(g.crs) != 0:
+        raise OutputError(f"{path}: GDAL does not know the CRS {g.crs!r}")
+    return srs.ExportToWkt()
 
 
 def _write(g: Grid, path: Path, tags: dict[str, str], crs_wkt: str | None) -> None:
-    from osgeo import gdal, osr
+    """Bands into an in-memory dataset, then GDAL's COG driver copies it out (the COG
+    driver writes by copy only, as rasterio does for the command line)."""
+    from osgeo import gdal
 
     flag = g.flag.astype(np.float32)
     flag[g.flag == FLAG_NODATA] = np.nan
     interpolation = g.interpolation_uncertainty
     if interpolation is None:
         interpolation = np.full(g.shape, np.nan, dtype=np.float32)
-    ds = None
+    mem = out = None
     gdal.PushErrorHandler("CPLQuietErrorHandler")
     gdal.ErrorReset()
     try:
-        driver = gdal.GetDriverByName("GTiff")
-        ds = driver.Create(
-            str(path), g.nx, g.ny, len(BAND_NAMES), gdal.GDT_Float32, list(GTIFF_OPTIONS)
-        )
-        if ds is None:
-            raise OutputError(f"{path}: GDAL cannot create it: {gdal.GetLastErrorMsg()}")
-        ds.SetGeoTransform(g.geotransform)
-        wkt = crs_wkt
-        if wkt is None and g.crs:
-            srs = osr.SpatialReference()
-            if srs.SetFromUserInput(g.crs) != 0:
-                raise OutputError(f"{path}: GDAL does not know the CRS {g.crs!r}")
-            wkt = srs.ExportToWkt()
+        mem = gdal.GetDriverByName("MEM").Create("", g.nx, g.ny, len(BAND_NAMES), gdal.GDT_Float32)
+        mem.SetGeoTransform(g.geotransform)
+        wkt = crs_wkt if crs_wkt is not None else _crs_wkt(g, path)
         if wkt:
-            ds.SetProjection(wkt)
+            mem.SetProjection(wkt)
         for key, value in tags.items():
-            ds.SetMetadataItem(key, value)
+            mem.SetMetadataItem(key, value)
         for k, (data, name, unit) in enumerate(
             zip((g.elevation, g.uncertainty, flag, interpolation), BAND_NAMES, BAND_UNITS),
             start=1,
         ):
-            band = ds.GetRasterBand(k)
+            band = mem.GetRasterBand(k)
             band.SetNoDataValue(float("nan"))
             band.SetDescription(name)
             if unit:
                 band.SetUnitType(unit)
-            if band.WriteArray(np.ascontiguousarray(data, dtype=np.float32)) != 0:
-                raise OutputError(f"{path}: could not write band {k}: {gdal.GetLastErrorMsg()}")
-        ds.FlushCache()
-        ds = None  # close: GDAL writes the last tiles and the header now
+            band.WriteArray(np.ascontiguousarray(data, dtype=np.float32))
+        out = gdal.GetDriverByName("COG").CreateCopy(str(path), mem, 0, list(COG_OPTIONS))
+        if out is None:
+            raise OutputError(f"{path}: GDAL cannot write it: {gdal.GetLastErrorMsg()}")
+        out = None  # close: GDAL writes the last tiles and the header now
         if gdal.GetLastErrorType() >= gdal.CE_Failure:
             raise OutputError(f"{path}: GDAL failed writing it: {gdal.GetLastErrorMsg()}")
     finally:
-        ds = None
+        out = mem = None
         gdal.PopErrorHandler()

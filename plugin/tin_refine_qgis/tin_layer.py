@@ -14,10 +14,10 @@ The QGIS twin of the command line's TIN readers (``tin_refine/io/read_tin.py``,
   from another tool) is turned round, as the command line's contour reader does.
 - With a vertices layer (same CRS), each corner must be one of its points; the vertices
   take that layer's feature order and its ``source`` (``sounding``, ``breakline``, ...),
-  so the TIN is the command line's vertex for vertex. **Without it no vertex counts as a
-  sounding**: they are stored as ``steiner`` (an added, unmeasured point), so a DEM's
-  flag band is 2 (interpolated) wherever it has data and its uncertainty takes the
-  "no sounding near" term (``r = L``).
+  so the TIN is the command line's vertex for vertex. **Without it no vertex is known as
+  a sounding**: they are stored as ``steiner``, and a DEM then takes every vertex as
+  data (``tin_refine.products.grid.data_vertices``): the uncertainty model is fitted on
+  them and distances are measured from them; no cell is flagged 1 (measured-adjacent).
 - A layer that states its heights as GDAL layer metadata (``z_positive``, as the command
   line's GeoPackage does) must say ``up``; its ``vertical_datum`` is carried along.
 """
@@ -106,8 +106,8 @@ def read_tin(
         sort_key, source_codes = first, None  # vertex order: first appearance in the rings
         if sources_wanted:
             notes.append(
-                "no vertices layer: no vertex counts as a sounding (DEM flag 2 wherever "
-                "there is data; uncertainty without a sounding near)"
+                "no vertices layer: no vertex is known as a sounding (a DEM takes every "
+                "vertex as data for its uncertainty model; no cell is flagged 1)"
             )
     if stated.get("z_positive", "up") != "up":
         raise SurveyError(f"{where}: Z is not elevation positive up (z_positive=down)")

@@ -162,8 +162,17 @@ def _gpkg(path: Path) -> None:
 
 
 def _raster(path: Path | str) -> None:
-    """GDAL opens it and reads the last block of every band (written last)."""
-    import rasterio
+    """GDAL opens it and reads the last block of every band (written last): through the
+    binding the writer used, rasterio, or GDAL's own (inside QGIS, where rasterio, which
+    bundles another GDAL, must not even be tried)."""
+    if "rasterio" not in sys.modules and "osgeo.gdal" in sys.modules:
+        _raster_gdal(path)
+        return
+    try:
+        import rasterio
+    except ImportError:
+        _raster_gdal(path)
+        return
     from rasterio.windows import Window
 
     with rasterio.open(path) as src:
@@ -174,6 +183,23 @@ def _raster(path: Path | str) -> None:
         row = (src.height - 1) // bh * bh
         window = Window(col, row, min(bw, src.width - col), min(bh, src.height - row))
         src.read(window=window)
+
+
+def _raster_gdal(path: Path | str) -> None:
+    from osgeo import gdal
+
+    ds = gdal.OpenEx(str(path), gdal.OF_RASTER)
+    if ds is None:
+        raise Unreadable(gdal.GetLastErrorMsg() or "GDAL cannot open it")
+    if not (ds.RasterXSize and ds.RasterYSize and ds.RasterCount):
+        raise Unreadable("no cells")
+    for k in range(1, ds.RasterCount + 1):
+        band = ds.GetRasterBand(k)
+        bw, bh = band.GetBlockSize()
+        col = (ds.RasterXSize - 1) // bw * bw
+        row = (ds.RasterYSize - 1) // bh * bh
+        if band.ReadRaster(col, row, min(bw, ds.RasterXSize - col), min(bh, ds.RasterYSize - row)) is None:
+            raise Unreadable(gdal.GetLastErrorMsg() or f"band {k} does not read")
 
 
 def _hdf5(path: Path) -> None:

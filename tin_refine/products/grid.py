@@ -35,10 +35,16 @@ Flag (``flag`` band, uint8; :data:`FLAG_LEGEND`):
 - ``3`` extrapolated: no sounding within ``max_distance`` (the distance is stated in
   every product's metadata); elevation kept, no uncertainty;
 - ``0`` nodata (no water triangle) in this array; GeoTIFF and netCDF store NaN there.
+
+A TIN that marks no vertex as a sounding (one read without its vertex layer) has
+vertices of unknown source: every vertex then stands for a sounding in the
+model's fit and in the distances, and no cell is flagged 1 (nothing says which vertices
+were measured); the model's ``method`` says so.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
@@ -231,8 +237,29 @@ def interpolation_model(tin: SurfaceTin, model: UncertaintyModel) -> Interpolati
         if model.max_distance is None:
             return model.interpolation
         return _with_reach(model.interpolation, model.max_distance)
+    data = data_vertices(tin)
+    fitted = fit_structure(tin.vertices[data], tin.z[data], max_distance=model.max_distance)
+    if soundings_known(tin):
+        return fitted
+    return dataclasses.replace(
+        fitted,
+        method=f"{fitted.method}; no vertex is known as a sounding: every vertex of the TIN "
+        "stands for one",
+    )
+
+
+def soundings_known(tin: SurfaceTin) -> bool:
+    """Whether the TIN says which vertices are soundings (a TIN read without its vertex
+    layer, in QGIS say, does not: none is marked)."""
+    return bool((np.asarray(tin.source) == VERTEX_SOURCES.index("sounding")).any())
+
+
+def data_vertices(tin: SurfaceTin) -> np.ndarray:
+    """The vertices the uncertainty model is fitted on and distances are measured from:
+    the soundings; every vertex when no sounding is known (the surface passes through
+    each, and nothing says which were measured)."""
     measured = np.asarray(tin.source) == VERTEX_SOURCES.index("sounding")
-    return fit_structure(tin.vertices[measured], tin.z[measured], max_distance=model.max_distance)
+    return measured if soundings_known(tin) else np.ones(tin.n_vertices, dtype=bool)
 
 
 def _with_reach(m: InterpolationModel, reach: float) -> InterpolationModel:
@@ -274,7 +301,7 @@ def grid_surface(
         x0, y_top, cell, nx, ny = template_geometry(template, tin.crs)
     else:
         x0, y_top, cell, nx, ny = grid_geometry(tin, cell, bounds)
-    measured = np.asarray(tin.source) == VERTEX_SOURCES.index("sounding")
+    measured = data_vertices(tin)
     interpolation = interpolation_model(tin, model)
     own = vertex_uncertainty(tin, model)
     raster = kernels.grid_tin(
@@ -292,10 +319,13 @@ def grid_surface(
         vertex_uncertainty=own.values,
         threads=threads,
     )
+    flag = raster["flag"]
+    if not soundings_known(tin):  # no cell is measured-adjacent when no sounding is known
+        flag[flag == FLAG_MEASURED] = FLAG_INTERPOLATED
     return Grid(
         elevation=raster["values"],
         uncertainty=raster["uncertainty"],
-        flag=raster["flag"],
+        flag=flag,
         x0=x0,
         y_top=y_top,
         cell=cell,

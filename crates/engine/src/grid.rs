@@ -43,7 +43,10 @@
 //! distance from its centre to the nearest site's centre, `r`, in cell units squared
 //! (integers, exact in f32 up to 4 096 cells) and in metres for the `measured_distance`
 //! band. `r` differs from the distance to the sounding itself by at most half a cell
-//! diagonal; soundings outside the grid are not sites.
+//! diagonal. Soundings outside the grid are sites too, up to the reach (`max_distance`)
+//! and one cell beyond it (two cells without a reach), within a memory budget (see
+//! `padding`): a sub-grid's cells get the flags and uncertainty of the same cells of the
+//! survey's whole grid.
 //!
 //! Flag: [`FLAG_MEASURED`] where a sounding lies in the cell or in one of its eight
 //! neighbours (`r² ≤ 2` cells²), [`FLAG_EXTRAPOLATED`] where `r` exceeds the model's
@@ -362,7 +365,7 @@ pub fn grid_tin_with<T: Sample>(
     let prepared = prepare(vertices, triangles);
     let threads = worker_count(threads);
     let distance2 = if outputs.needs_distance() {
-        distance_transform(&sounding_cells(vertices, measured, &spec), &spec, threads)
+        site_distances(vertices, measured, &spec, outputs.max_distance(), threads)
     } else {
         Vec::new()
     };
@@ -465,6 +468,87 @@ fn split<U>(v: &mut [U], band_cells: usize, n_bands: usize) -> Vec<Option<&mut [
     } else {
         v.chunks_mut(band_cells).map(Some).collect()
     }
+}
+
+/// Cells a padded distance grid may hold beyond the grid's own: four times its cells plus
+/// this, so that a sub-grid of a large survey sees the soundings around it without a
+/// huge `max_distance` making the padding the largest allocation of the call.
+const PAD_BUDGET: usize = 1 << 20;
+
+/// How many cells the distance grid extends beyond each side of `spec`: enough that
+/// every sounding within `reach` metres of a cell centre is a site (the reach in cells,
+/// rounded up, and one more so the eight neighbours of an edge cell are seen), within
+/// [`PAD_BUDGET`]. Without a reach, two cells: the flags are exact, and the
+/// `measured_distance` band does not see soundings farther outside.
+fn padding(spec: &GridSpec, reach: f64) -> usize {
+    let wanted = if reach.is_finite() {
+        (reach / spec.cell).ceil().max(1.0) + 1.0
+    } else {
+        2.0
+    };
+    // Largest p with (nx + 2p)(ny + 2p) <= 5 nx ny + PAD_BUDGET.
+    let (nx, ny) = (spec.nx as f64, spec.ny as f64);
+    let extra = 4.0 * nx * ny + PAD_BUDGET as f64;
+    let s = nx + ny;
+    let cap = ((-2.0 * s + (4.0 * s * s + 16.0 * extra).sqrt()) / 8.0).floor();
+    wanted.min(cap).max(0.0) as usize
+}
+
+/// Squared distances (cells²) from every cell centre of `spec` to the nearest cell
+/// holding a sounding, the soundings up to [`padding`] cells outside the grid included
+/// (so a sub-grid's cells get the distances, flags and uncertainty of the same cells of
+/// a larger grid).
+fn site_distances(
+    vertices: &[[f64; 2]],
+    measured: &[bool],
+    spec: &GridSpec,
+    reach: f64,
+    threads: usize,
+) -> Vec<f32> {
+    let pad = padding(spec, reach);
+    if pad == 0 {
+        return distance_transform(&sounding_cells(vertices, measured, spec), spec, threads);
+    }
+    let wide = GridSpec {
+        x0: spec.x0 - pad as f64 * spec.cell,
+        y_top: spec.y_top + pad as f64 * spec.cell,
+        cell: spec.cell,
+        nx: spec.nx + 2 * pad,
+        ny: spec.ny + 2 * pad,
+    };
+    let sites: Vec<usize> = vertices
+        .iter()
+        .zip(measured)
+        .filter(|&(_, &m)| m)
+        .filter_map(|(p, _)| padded_cell_of(spec, pad, *p))
+        .map(|(i, j)| j * wide.nx + i)
+        .collect();
+    let all = distance_transform(&sites, &wide, threads);
+    let mut out = Vec::with_capacity(spec.len());
+    for j in 0..spec.ny {
+        let start = (j + pad) * wide.nx + pad;
+        out.extend_from_slice(&all[start..start + spec.nx]);
+    }
+    out
+}
+
+/// Column and row of `p` in the grid `spec` padded by `pad` cells on every side; inside
+/// `spec` exactly the cell of [`GridSpec::cell_of`] (whose east and south edges belong to
+/// the last column and row), shifted by `pad`.
+fn padded_cell_of(spec: &GridSpec, pad: usize, p: [f64; 2]) -> Option<(usize, usize)> {
+    let (nx, ny) = (spec.nx as f64, spec.ny as f64);
+    let col = (p[0] - spec.x0) / spec.cell;
+    let row = (spec.y_top - p[1]) / spec.cell;
+    let index = |v: f64, n: f64| -> Option<usize> {
+        let k = if (0.0..=n).contains(&v) {
+            v.floor().min(n - 1.0)
+        } else {
+            v.floor()
+        };
+        let shifted = k + pad as f64;
+        (shifted >= 0.0 && shifted < n + 2.0 * pad as f64).then_some(shifted as usize)
+    };
+    Some((index(col, nx)?, index(row, ny)?))
 }
 
 /// The cells (row-major index) holding a measured vertex.
@@ -1361,6 +1445,62 @@ mod test {
         let r: Raster<f64> = grid_tin_with(&vertices, &triangles, &z, &none, spec, outputs, 1);
         assert!(r.measured_distance.iter().all(|d| d.is_nan()));
         assert!(r.flag.iter().all(|&f| f == FLAG_EXTRAPOLATED));
+    }
+
+    #[test]
+    fn a_sub_grid_sees_the_soundings_outside_it() {
+        // Soundings on a 12 m square, the sub-grid the middle 4 x 4 cells: its flags and
+        // distances are the full grid's, soundings outside the sub-grid included.
+        let mut vertices = vec![[0.0, 0.0], [12.0, 0.0], [12.0, 12.0], [0.0, 12.0]];
+        vertices.extend([[3.5, 6.5], [8.2, 8.9], [6.0, 2.5], [9.5, 4.1]]);
+        let triangles = [
+            [0, 1, 6],
+            [1, 7, 6],
+            [1, 2, 7],
+            [7, 2, 5],
+            [2, 3, 5],
+            [5, 3, 4],
+            [3, 0, 4],
+            [4, 0, 6],
+            [4, 6, 5],
+            [6, 7, 5],
+        ]; // fmt: skip
+        let z: Vec<f64> = (0..vertices.len()).map(|v| -1.0 - v as f64).collect();
+        let measured: Vec<bool> = (0..vertices.len()).map(|v| v >= 4).collect();
+        let full = GridSpec {
+            x0: 0.0,
+            y_top: 12.0,
+            cell: 1.0,
+            nx: 12,
+            ny: 12,
+        };
+        let sub = GridSpec {
+            x0: 4.0,
+            y_top: 8.0,
+            cell: 1.0,
+            nx: 4,
+            ny: 4,
+        };
+        let outputs = Outputs {
+            flag: true,
+            max_distance: Some(2.5),
+            ..Outputs::KERNEL
+        };
+        let a: Raster<f64> = grid_tin_with(&vertices, &triangles, &z, &measured, full, outputs, 1);
+        let b: Raster<f64> = grid_tin_with(&vertices, &triangles, &z, &measured, sub, outputs, 1);
+        let mut kinds = std::collections::BTreeSet::new();
+        for j in 0..4 {
+            for i in 0..4 {
+                let (k, kf) = (j * 4 + i, (j + 4) * 12 + i + 4);
+                assert_eq!(b.flag[k], a.flag[kf], "cell {i} {j}");
+                assert_eq!(
+                    b.measured_distance[k], a.measured_distance[kf],
+                    "cell {i} {j}"
+                );
+                kinds.insert(b.flag[k]);
+            }
+        }
+        assert!(kinds.contains(&FLAG_MEASURED) && kinds.contains(&FLAG_EXTRAPOLATED));
     }
 
     #[test]
