@@ -8,6 +8,7 @@ import base64
 import html
 import io
 import json
+import re
 import struct
 import subprocess
 import sys
@@ -21,7 +22,7 @@ pytest.importorskip("matplotlib")
 
 from tin_refine.errors import OutputError
 from tin_refine.pipeline import build_tin
-from tin_refine.products import report
+from tin_refine.products import report, report_data, report_figures
 from tin_refine.products.report import write_report_html
 from tin_refine.survey import Lines, Points, Survey
 
@@ -137,7 +138,8 @@ def test_report_parses_and_embeds_valid_pngs(page_text):
     page = parse(page_text)
     assert page_text.startswith("<!DOCTYPE html>")
     images = [attrs["src"] for tag, attrs in page.tags if tag == "img"]
-    assert len(images) == 3  # quick look, histograms, timings
+    # depth, uncertainty and flag maps, uncertainty histogram, triangle shape, timings
+    assert len(images) == 6
     import matplotlib.image as mpimg
 
     for src in images:
@@ -200,14 +202,14 @@ def test_summary_argument_adds_geodesic_extent(tin, tmp_path):
 
 
 def test_huge_tins_are_thinned_and_say_so(tin, tmp_path, monkeypatch):
-    monkeypatch.setattr(report, "MESH_EDGE_LIMIT", 10)
-    monkeypatch.setattr(report, "CONSTRAINT_EDGE_LIMIT", 5)
-    monkeypatch.setattr(report, "STEINER_MARKER_LIMIT", 2)
+    monkeypatch.setattr(report_figures, "MESH_EDGE_LIMIT", 10)
+    monkeypatch.setattr(report_figures, "CONSTRAINT_EDGE_LIMIT", 5)
+    monkeypatch.setattr(report_figures, "STEINER_MARKER_LIMIT", 2)
     text = write_report_html(tin, tmp_path / "r.html").read_text(encoding="utf-8")
     assert "Triangle edges not drawn" in text
     assert "One constraint edge in" in text
     assert "One Steiner point in" in text
-    assert text.count("data:image/png;base64,") == 3
+    assert text.count("data:image/png;base64,") == 6
 
 
 def test_existing_report_needs_overwrite(tin, tmp_path):
@@ -296,7 +298,7 @@ def test_cli_report_html_end_to_end(cli, tmp_path):
     assert page.value("read").split()[0] == f"{summary['timings']['read']:.4f}"
     assert float(page.value("west")) == pytest.approx(summary["geodesic"]["west"], abs=1e-4)
     images = [a["src"] for t, a in page.tags if t == "img"]
-    assert len(images) == 3
+    assert len(images) == 6
     for src in images:
         png_size(base64.b64decode(src.split(",", 1)[1]))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["harbour.html", "harbour.json", "t.gpkg"]
@@ -313,3 +315,95 @@ def test_cli_refuses_an_existing_report_before_building(cli, tmp_path, capsys):
     code = cli(harbour_args(tmp_path / "t.gpkg", "--report-html", str(html_out), "--overwrite"))
     assert code == 0
     assert html_out.read_text(encoding="utf-8").startswith("<!DOCTYPE html>")
+
+
+# --- issue 16: the report shows the surface ---------------------------------------------------
+
+
+def test_report_maps_depth_uncertainty_and_flag_with_an_uncertainty_histogram(page_text):
+    page = parse(page_text)
+    alts = [attrs["alt"] for tag, attrs in page.tags if tag == "img"]
+    assert alts[:4] == ["depth map", "uncertainty map", "flag map", "uncertainty histogram"]
+    # the uncertainty figures are the quick-look grid's, not a JSON blob
+    rows = {row[0]: row[2] for row in page.rows if len(row) == 3}
+    assert float(rows["median, m"]) > 0 and float(rows["largest, m"]) >= float(rows["median, m"])
+
+
+@pytest.mark.parametrize("kind", ["depth", "uncertainty", "flag"])
+def test_each_map_has_a_scale_bar_and_its_legend_beside_it(tin, kind):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    grid, why = report_data.quicklook_grid(tin, tin.report)
+    assert grid is not None, why
+    draw = {"depth": lambda: report_figures.depth_map(tin, grid, tin.report)[0],
+            "uncertainty": lambda: report_figures.uncertainty_map(tin, grid, tin.report),
+            "flag": lambda: report_figures.flag_map(tin, grid, tin.report)}[kind]  # fmt: skip
+    fig = draw()
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    the_map = fig.axes[0]
+    bars = [ln for ln in the_map.get_lines() if ln.get_gid() == report_figures.SCALE_BAR_ID]
+    assert len(bars) == 1
+    (x0, x1), _ = bars[0].get_data()
+    labels = [t.get_text() for t in the_map.texts if t.get_gid() == "scale-bar-label"]
+    assert labels and labels[0].endswith(" m")
+    assert float(labels[0].split()[0]) == pytest.approx(x1 - x0)  # map axes are in metres
+    assert the_map.get_legend() is None  # nothing drawn over the data
+    box = the_map.get_window_extent(renderer)
+    for ax in fig.axes[1:]:
+        for artist in [ax.get_legend(), *ax.texts, ax]:
+            if artist is None or not artist.get_visible():
+                continue
+            other = artist.get_window_extent(renderer)
+            if other.width and other.height and ax.axison is False and artist is ax:
+                continue
+            assert other.x0 >= box.x1 - 1, (kind, artist)  # beside the map, not over it
+
+
+def test_thin_triangles_are_counted_and_explained(tin, page_text):
+    from tin_refine.quality import triangle_min_angles
+
+    angles = triangle_min_angles(tin.vertices, tin.triangles)
+    thin = np.flatnonzero(angles < 1.0)
+    constraint = {tuple(sorted(e)) for e in tin.constraint_edges.tolist()}
+    on = sum(
+        any(tuple(sorted((t[a], t[b]))) in constraint for a, b in ((0, 1), (1, 2), (2, 0)))
+        for t in tin.triangles[thin].tolist()
+    )
+    assert len(thin) > 0
+    sentence = html.unescape(page_text.split("<p class='thin'>", 1)[1].split("</p>", 1)[0])
+    assert sentence.startswith(f"{len(thin):,} triangles have an angle under 1°")
+    assert f"{on:,} of them" in sentence and "edge on a constraint" in sentence
+    assert "conforming Delaunay" in sentence and "Steiner points" in sentence
+
+
+def test_extents_are_given_to_the_metre(tin, tmp_path):
+    summary = {**tin.report, "geodesic": {"west": -76.123456789, "east": -76.1, "south": 38.5,
+                                          "north": 38.51234567}}  # fmt: skip
+    page = parse(report.report_html(tin, summary=summary))
+    assert page.value("west") == "-76.123457" and page.value("north") == "38.512346"
+    lo, hi = tin.vertices.min(axis=0), tin.vertices.max(axis=0)
+    rows = {row[0]: row[2] for row in page.rows if len(row) == 3}
+    extent = rows["extent in the working CRS (x, y), to the metre"]
+    assert extent.startswith(f"{lo[0]:.0f} … {hi[0]:.0f}, {lo[1]:.0f} … {hi[1]:.0f}")
+
+
+def test_a_shoalest_depth_of_zero_is_not_printed_as_minus_zero(tin):
+    from dataclasses import replace
+
+    dry = replace(tin, z=tin.z - tin.z.max())  # the shoalest vertex at exactly 0 m
+    assert str(float(dry.depth.min())) == "-0.0"  # the value that printed as "-0"
+    text = report.report_html(dry)
+    page = parse(text)
+    rows = {row[0]: row[2] for row in page.rows if len(row) == 3}
+    assert rows["shoalest depth, m (positive down)"] == "0"
+    assert not re.search(r"(?<![\w.])-0(?![\d.])", html.unescape(text.split("<pre>", 1)[0]))
+
+
+def test_timings_and_engine_internals_are_folded_away(page_text):
+    body = page_text.split("<h2>Engine internals and timings</h2>", 1)[1]
+    folded = body.split("<details>", 1)[1].split("</details>", 1)[0]
+    assert "<h3>Timings</h3>" in folded and "<h3>JSON summary</h3>" in folded
+    before = page_text.split("<h2>Engine internals and timings</h2>", 1)[0]
+    assert "Timings" not in before and "Engine statistics" not in before

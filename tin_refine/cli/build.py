@@ -327,7 +327,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         summary["outputs"] += summary["dem"]["outputs"]
     summary["geodesic"] = geodesic_figures
     if args.report_html:
+        from ..products.grid import UncertaintyModel
         from ..products.report import write_report_html
 
-        write_report_html(surface, args.report_html, summary=summary, overwrite=args.overwrite)
+        model = UncertaintyModel(
+            order=args.s44_order, max_distance=grid_cli.parse_distance(args.max_distance)
+        )
+        write_report_html(
+            surface, args.report_html, summary=summary, overwrite=args.overwrite, model=model
+        )
     return summary

@@ -1,32 +1,24 @@
 """The quality report of a :class:`~tin_refine.survey.SurfaceTin`: one self-contained HTML file.
 
-The page holds the build's JSON figures as tables (counts, CRS, datum, sign convention,
-quality, geodesic extent, per-stage timings) and three pictures embedded as base64 PNG
-data URIs: a quick look of the surface over a depth colour ramp with the constraints and
-Steiner points marked, histograms of triangle AAR and smallest angle, and the timings as a
-bar chart. No external CSS, script or image: the file can be mailed or archived alone.
-
-matplotlib is imported only when a report is made, and only its object-oriented API with the
-Agg canvas is used (never ``pyplot``), so making a report does not change the caller's
-matplotlib backend.
-
-Speed on millions of triangles. The quick look is not drawn triangle by triangle: the
-surface is sampled at the centre of every picture pixel by the engine's linear
-interpolation (:func:`tin_refine.kernels.interpolate`, exact on the TIN, NaN off the water
-domain) and shown as an image, so its cost depends on the picture size, not on the mesh.
-Triangle edges are drawn only for small meshes (at 2 M triangles they would be a grey
-smear), constraint edges and Steiner markers are thinned by a fixed stride past a limit,
-and the page says so whenever that happens.
+Three modules make it: :mod:`.report_data` computes the figures (thin triangles and how
+many lie on constraints, extents to the metre, the quick-look grid of depth, uncertainty
+and flag), :mod:`.report_figures` draws the pictures (matplotlib, Agg canvas, never
+``pyplot``), and this one writes the page: the build's figures as tables, quick-look maps
+of depth, uncertainty and flag (each with a scale bar, its legend beside it), a histogram
+of the uncertainty, histograms of triangle shape with the thin triangles explained, and,
+folded under one ``<details>`` element, the timings, the engine's internals and the JSON
+summary. Pictures are embedded as base64 PNG data URIs: no external CSS, script or image,
+so the file can be mailed or archived alone. matplotlib is imported only when a report is
+made.
 
 Sign convention: the TIN stores elevation positive up; everything this report draws or
-tabulates as *depth* is ``-z``, positive down (the chart convention).
+tabulates as *depth* is ``-z``, positive down (the chart convention). No figure prints a
+negative zero.
 """
 
 from __future__ import annotations
 
-import base64
 import html
-import io
 import json
 import math
 from collections.abc import Iterable
@@ -37,26 +29,10 @@ import numpy as np
 
 from ..quality import triangle_aar, triangle_min_angles
 from ..survey import LINE_KINDS, VERTEX_SOURCES, SurfaceTin
+from . import report_data as data
+from .grid import UncertaintyModel
 
 __all__ = ["check_report_output", "report_html", "write_report_html"]
-
-#: Longest side, in pixels, of the depth image sampled from the TIN for the quick look.
-QUICKLOOK_PIXELS = 1000
-#: Triangle edges are drawn only when the TIN has at most this many triangles.
-MESH_EDGE_LIMIT = 40_000
-#: Past this many constraint edges, every k-th edge is drawn (k shown in the caption).
-CONSTRAINT_EDGE_LIMIT = 200_000
-#: Past this many Steiner points, every k-th is marked (k shown in the caption).
-STEINER_MARKER_LIMIT = 50_000
-
-# Colour, line width and line style of each constraint kind in the quick look.
-_KIND_STYLE = {
-    "breakline": ("#d62728", 0.9, "solid"),
-    "contour": ("#ff7f0e", 0.6, "solid"),
-    "coastline": ("#000000", 1.0, "solid"),
-    "land": ("#5a3a1a", 1.0, "solid"),
-    "boundary": ("#1f4e9c", 1.0, "dashed"),
-}
 
 # The headline counts, in the order shown: (summary key, label).
 _COUNTS = (
@@ -100,6 +76,7 @@ def write_report_html(
     *,
     summary: dict | None = None,
     overwrite: bool = False,
+    model: UncertaintyModel | None = None,
 ) -> Path:
     """Write the quality report of ``tin`` to ``path`` as one self-contained HTML file.
 
@@ -116,6 +93,9 @@ def write_report_html(
     overwrite : bool
         Replace an existing file (default: False: an existing ``path`` is an
         :class:`~tin_refine.errors.OutputError`, raised before any work is done).
+    model : UncertaintyModel, optional
+        The uncertainty model of the quick-look maps (default: the build DEM's when the
+        summary has one, else S-44 Order 1a and the model fitted on the soundings).
 
     Returns
     -------
@@ -126,7 +106,7 @@ def write_report_html(
 
     path = Path(path)
     check_report_output(path, overwrite=overwrite)  # refuse before the drawing, not after
-    text = report_html(tin, summary=summary)
+    text = report_html(tin, summary=summary, model=model)
     with atomic_path(path, overwrite=overwrite) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return path
@@ -148,23 +128,26 @@ def check_report_output(path: str | Path, inputs: Iterable[Path] = (), overwrite
     check_output(Path(path), inputs, overwrite)
 
 
-def report_html(tin: SurfaceTin, *, summary: dict | None = None) -> str:
+def report_html(
+    tin: SurfaceTin, *, summary: dict | None = None, model: UncertaintyModel | None = None
+) -> str:
     """The report of :func:`write_report_html` as a string."""
     summary = dict(tin.report if summary is None else summary)
     aar, angles = _triangle_quality(tin)
+    thin = data.thin_triangles(tin, angles) if len(angles) else None
+    grid, why_not = data.quicklook_grid(tin, summary, model)
     sections = [
         _section("Survey and TIN", _table(_count_rows(summary))),
         _section("Coordinates and heights", _table(_height_rows(tin, summary))),
+        _geodesic_html(summary.get("geodesic")),
+        _maps_html(tin, grid, summary, why_not),
+        _uncertainty_html(grid),
         _section("Vertices and constraints", _sources_html(tin)),
         _section("Triangle quality", _table(_quality_rows(summary, aar, angles))),
-        _geodesic_html(summary.get("geodesic")),
-        _section("Quick look", _quicklook_html(tin, summary)),
-        _section("Triangle shape", _histograms_html(aar, angles)),
-        _timings_html(summary.get("timings")),
-        _engine_stats_html(summary.get("engine_stats")),
+        _section("Triangle shape", _histograms_html(aar, angles, thin)),
         _inputs_html(summary),
         _other_html(summary),
-        _section("JSON summary", _json_html(summary)),
+        _internals_html(summary),
     ]
     return _page("tin-refine quality report", [s for s in sections if s])
 
@@ -206,21 +189,16 @@ def _height_rows(tin: SurfaceTin, summary: dict) -> list[tuple[str, str, Any]]:
     ]
     if tin.n_vertices:
         depth = tin.depth
+        z_lo, z_hi = data.plain(float(tin.z.min())), data.plain(float(tin.z.max()))
         rows += [
-            ("shoalest depth, m (positive down)", "", float(depth.min())),
-            ("deepest depth, m (positive down)", "", float(depth.max())),
-            ("elevation range, m (positive up)", "", f"{tin.z.min():.3f} … {tin.z.max():.3f}"),
+            ("shoalest depth, m (positive down)", "", data.plain(float(depth.min()))),
+            ("deepest depth, m (positive down)", "", data.plain(float(depth.max()))),
+            ("elevation range, m (positive up)", "", f"{z_lo:.3f} … {z_hi:.3f}"),
         ]
         lo, hi = tin.vertices.min(axis=0), tin.vertices.max(axis=0)
-        rows.append(("extent in the working CRS (x, y)", "", _extent_text(lo, hi)))
+        rows.append(("extent in the working CRS (x, y), to the metre", "",
+                     data.extent_text(lo, hi)))  # fmt: skip
     return rows
-
-
-def _extent_text(lo: np.ndarray, hi: np.ndarray) -> str:
-    return (
-        f"{lo[0]:.2f} … {hi[0]:.2f}, {lo[1]:.2f} … {hi[1]:.2f} "
-        f"({hi[0] - lo[0]:.1f} × {hi[1] - lo[1]:.1f})"
-    )
 
 
 def _quality_rows(summary: dict, aar: np.ndarray, angles: np.ndarray) -> list[tuple]:
@@ -260,14 +238,37 @@ def _geodesic_html(geodesic: dict | None) -> str:
         "area_m2": "area, m²",
         "perimeter_m": "perimeter, m",
     }
-    rows = [(labels.get(k, k.replace("_", " ")), k, v) for k, v in geodesic.items()]
-    note = "<p>Geodesic figures on the working CRS's ellipsoid (GeographicLib).</p>"
-    return _section("Geodesic extent", note + _table(rows))
+    rows: list[tuple[str, str, Any]] = []
+    for k, v in geodesic.items():
+        if k in ("west", "east", "south", "north") and _is_number(v):
+            v = data.degrees_text(v)  # 6 decimals: 0.11 m of latitude
+        rows.append((labels.get(k, k.replace("_", " ")), k, v))
+    note = (
+        "<p>Geographic extent of the soundings to the metre (degrees to 6 decimals, "
+        "0.11 m of latitude); geodesic figures on the working CRS's ellipsoid "
+        "(GeographicLib).</p>"
+    )
+    return _section("Geographic extent", note + _table(rows))
+
+
+def _internals_html(summary: dict) -> str:
+    """Timings, engine statistics and the JSON summary, folded away: what a developer
+    reads, not what the surface is."""
+    parts = [_timings_html(summary.get("timings")), _engine_stats_html(summary.get("engine_stats"))]
+    parts.append("<h3>JSON summary</h3>" + _json_html(summary))
+    body = "".join(p for p in parts if p)
+    return _section(
+        "Engine internals and timings",
+        "<details><summary>show the timings, the engine's statistics and the JSON "
+        f"summary</summary>{body}</details>",
+    )
 
 
 def _timings_html(timings: dict | None) -> str:
     if not timings:
         return ""
+    from .report_figures import timings_figure
+
     flat = {k: float(v) for k, v in timings.items() if _is_number(v)}
     nested = {k: v for k, v in timings.items() if isinstance(v, dict)}
     total = flat.get("total_with_io", flat.get("total"))
@@ -275,10 +276,12 @@ def _timings_html(timings: dict | None) -> str:
     parts = [_table(rows, head=("stage", "key", "seconds (share of the total)"))]
     for name, inner in nested.items():
         inner_rows = [(k, k, float(v)) for k, v in inner.items() if _is_number(v)]
-        parts.append(f"<h3>{_esc(name)}</h3>" + _table(inner_rows, head=("stage", "key", "s")))
+        parts.append(f"<h4>{_esc(name)}</h4>" + _table(inner_rows, head=("stage", "key", "s")))
     stages = {k: v for k, v in flat.items() if not k.startswith("total")}
-    chart = _figure_html(_timings_figure(stages, nested), "Seconds per stage.")
-    return _section("Timings", "".join(parts) + chart)
+    chart = ""
+    if stages or nested:
+        chart = _figure_html(timings_figure(stages, nested), "Seconds per stage.")
+    return "<h3>Timings</h3>" + "".join(parts) + chart
 
 
 def _seconds(seconds: float, total: float | None) -> str:
@@ -291,7 +294,7 @@ def _engine_stats_html(stats: dict | None) -> str:
     if not stats:
         return ""
     rows = [(k.replace("_", " "), k, v) for k, v in stats.items()]
-    return _section("Engine statistics", _table(rows))
+    return "<h3>Engine statistics</h3>" + _table(rows)
 
 
 def _inputs_html(summary: dict) -> str:
@@ -320,189 +323,81 @@ def _other_html(summary: dict) -> str:
 
 def _json_html(summary: dict) -> str:
     text = json.dumps(summary, indent=2, default=_json_default, allow_nan=True)
-    return f"<details><summary>show</summary><pre>{_esc(text)}</pre></details>"
+    return f"<pre>{_esc(text)}</pre>"
 
 
 # --- pictures ------------------------------------------------------------------------------
 
 
-def _quicklook_html(tin: SurfaceTin, summary: dict) -> str:
-    if tin.n_triangles == 0:
-        return "<p>The TIN has no triangles: nothing to draw.</p>"
-    fig, notes = _quicklook_figure(tin, summary)
-    caption = (
-        "Depth (positive down) sampled from the TIN at every pixel centre by linear "
-        "interpolation; blank where there is no water triangle. " + " ".join(notes)
+def _maps_html(tin: SurfaceTin, grid: Any, summary: dict, why_not: str) -> str:
+    if grid is None:
+        return _section("Quick look", f"<p>{_esc(why_not)}</p>")
+    from .report_figures import depth_map, flag_map, uncertainty_map
+
+    fig, notes = depth_map(tin, grid, summary)
+    depth = _figure_html(
+        fig,
+        f"Depth (positive down) of the TIN's linear interpolant on a {grid.nx} × {grid.ny} "
+        f"grid of {grid.cell:.3g} cells; blank where there is no water triangle. "
+        + " ".join(notes),
+        alt="depth map",
     )
-    return _figure_html(fig, caption)
-
-
-def _quicklook_figure(tin: SurfaceTin, summary: dict) -> tuple[Any, list[str]]:
-    from matplotlib.figure import Figure
-
-    depth, extent = _depth_image(tin)
-    km = 1000.0
-    fig = Figure(figsize=(9.0, 7.5), dpi=100)
-    ax = fig.add_subplot()
-    image = ax.imshow(
-        depth,
-        origin="lower",
-        extent=tuple(e / km for e in extent),
-        cmap="viridis_r",  # perceptual; shallow light, deep dark
-        interpolation="nearest",
+    uncertainty = _figure_html(
+        uncertainty_map(tin, grid, summary),
+        "95 % vertical uncertainty of the same grid (the DEM's uncertainty band at this "
+        "cell size): the soundings' own, or the S-44 allowance where none is stated, with "
+        "the interpolation part; colour scale from the 1st to the 99th percentile.",
+        alt="uncertainty map",
     )
-    notes = _draw_mesh(ax, tin, km)
-    notes += _draw_constraints(ax, tin, km)
-    notes += _draw_steiner(ax, tin, km)
-    crs = summary.get("crs", tin.crs)
-    crs_name = crs if isinstance(crs, str) and len(crs) <= 40 else "working CRS"
-    ax.set_xlabel(f"easting, km ({crs_name})")
-    ax.set_ylabel("northing, km")
-    ax.set_aspect("equal")
-    ax.ticklabel_format(useOffset=False, style="plain")
-    if ax.get_legend_handles_labels()[0]:
-        # "best" tests every drawn vertex against each candidate box: only for small TINs.
-        where = "best" if tin.n_triangles <= MESH_EDGE_LIMIT else "upper right"
-        ax.legend(loc=where, fontsize=8, framealpha=0.85)
-    datum = summary.get("vertical_datum", tin.vertical_datum) or "the vertical datum"
-    bar = fig.colorbar(image, ax=ax, shrink=0.85)
-    bar.set_label(f"depth below {datum}, m (positive down)")
-    bar.ax.invert_yaxis()  # deeper lower down, as on a profile
-    fig.tight_layout()
-    return fig, notes
-
-
-def _depth_image(tin: SurfaceTin) -> tuple[np.ndarray, tuple[float, float, float, float]]:
-    """Depth at the pixel centres of a grid over the TIN's extent; NaN off the domain."""
-    from .. import kernels
-
-    lo, hi = tin.vertices.min(axis=0), tin.vertices.max(axis=0)
-    span = np.maximum(hi - lo, 1e-9)
-    scale = QUICKLOOK_PIXELS / float(span.max())
-    nx, ny = (max(1, round(float(s) * scale)) for s in span)
-    cx, cy = span[0] / nx, span[1] / ny
-    xs = lo[0] + (np.arange(nx) + 0.5) * cx
-    ys = lo[1] + (np.arange(ny) + 0.5) * cy
-    gx, gy = np.meshgrid(xs, ys)
-    queries = np.column_stack([gx.ravel(), gy.ravel()])
-    z, _ = kernels.interpolate(tin.vertices, tin.triangles, tin.z, queries, outside="nan")
-    return -z.reshape(ny, nx), (lo[0], hi[0], lo[1], hi[1])
-
-
-def _draw_mesh(ax: Any, tin: SurfaceTin, km: float) -> list[str]:
-    if tin.n_triangles > MESH_EDGE_LIMIT:
-        return [f"Triangle edges not drawn ({tin.n_triangles:,} triangles)."]
-    tri = tin.triangles
-    edges = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-    edges = np.unique(np.sort(edges, axis=1), axis=0)
-    xy = _polyline(tin.vertices, edges, km)
-    ax.plot(xy[:, 0], xy[:, 1], color="white", lw=0.1, alpha=0.3, scalex=False, scaley=False)
-    return ["Triangle edges in white."]
-
-
-def _draw_constraints(ax: Any, tin: SurfaceTin, km: float) -> list[str]:
-    n = len(tin.constraint_edges)
-    if n == 0:
-        return []
-    stride = max(1, math.ceil(n / CONSTRAINT_EDGE_LIMIT))
-    kinds = np.asarray(tin.constraint_kind)
-    for code in np.unique(kinds):
-        name = LINE_KINDS[code] if code < len(LINE_KINDS) else f"kind {code}"
-        mine = kinds == code
-        xy = _polyline(tin.vertices, tin.constraint_edges[mine][::stride], km)
-        colour, width, style = _KIND_STYLE.get(name, ("#7f7f7f", 0.8, "solid"))
-        label = f"{name} ({int(mine.sum()):,} edges)"
-        ax.plot(*xy.T, color=colour, lw=width, ls=style, label=label, scalex=False, scaley=False)
-    if stride > 1:
-        return [f"One constraint edge in {stride} drawn ({n:,} in all)."]
-    return []
-
-
-def _polyline(vertices: np.ndarray, edges: np.ndarray, km: float) -> np.ndarray:
-    """Edges as one NaN-separated polyline: one matplotlib path instead of one per edge
-    (a LineCollection of 10^5 edges spends seconds building Path objects)."""
-    out = np.full((len(edges), 3, 2), np.nan)
-    out[:, :2] = vertices[edges] / km
-    return out.reshape(-1, 2)
-
-
-def _draw_steiner(ax: Any, tin: SurfaceTin, km: float) -> list[str]:
-    steiner = tin.vertices[tin.source == VERTEX_SOURCES.index("steiner")]
-    n = len(steiner)
-    if n == 0:
-        return []
-    stride = max(1, math.ceil(n / STEINER_MARKER_LIMIT))
-    shown = steiner[::stride] / km
-    size = 6.0 if n < 2000 else 2.0
-    ax.scatter(
-        shown[:, 0],
-        shown[:, 1],
-        s=size,
-        c="#e00000",
-        marker="o",
-        linewidths=0,
-        label=f"Steiner points ({n:,})",
-        zorder=3,
-        rasterized=True,
+    flag = _figure_html(
+        flag_map(tin, grid, summary),
+        "How each cell's value was obtained (the DEM's flag band at this cell size).",
+        alt="flag map",
     )
-    return [f"One Steiner point in {stride} marked."] if stride > 1 else []
+    return _section("Quick look", depth + uncertainty + flag)
 
 
-def _histograms_html(aar: np.ndarray, angles: np.ndarray) -> str:
+def _uncertainty_html(grid: Any) -> str:
+    if grid is None or not grid.assessed.any():
+        return ""
+    from .report_figures import uncertainty_histogram
+
+    figures = data.uncertainty_figures(grid)
+    rows = [
+        ("cells with an uncertainty", "", figures["assessed_cells"]),
+        ("median, m", "", figures["median"]),
+        ("95th percentile, m", "", figures["p95"]),
+        ("largest, m", "", figures["max"]),
+        ("model", "", grid.describe_uncertainty()),
+    ]
+    picture = _figure_html(
+        uncertainty_histogram(grid),
+        "Histogram of the 95 % vertical uncertainty over the quick-look cells that have "
+        "one (log count).",
+        alt="uncertainty histogram",
+    )
+    return _section("Uncertainty", _table(rows) + picture)
+
+
+def _histograms_html(aar: np.ndarray, angles: np.ndarray, thin: Any = None) -> str:
     if len(aar) == 0:
         return "<p>No triangles.</p>"
-    from matplotlib.figure import Figure
+    from .report_figures import shape_histograms
 
-    fig = Figure(figsize=(10.0, 3.8), dpi=100)
-    left, right = fig.subplots(1, 2)
-    _histogram(left, aar, np.linspace(0.0, 0.5, 51), "AAR = inradius / circumradius")
-    _histogram(right, angles, np.linspace(0.0, 60.0, 61), "smallest angle of the triangle, °")
-    fig.tight_layout()
     caption = (
         "Histograms over all triangles (log count). AAR is 0.5 for an equilateral "
         "triangle; the smallest angle is at most 60°."
     )
-    return _figure_html(fig, caption)
+    sentence = f"<p class='thin'>{_esc(thin.sentence())}</p>" if thin is not None else ""
+    return sentence + _figure_html(shape_histograms(aar, angles), caption, alt="triangle shape")
 
 
-def _histogram(ax: Any, values: np.ndarray, bins: np.ndarray, label: str) -> None:
-    counts, edges = np.histogram(np.clip(values, bins[0], bins[-1]), bins=bins)
-    ax.stairs(counts, edges, fill=True, color="#3b6ea8")
-    ax.axvline(float(np.median(values)), color="#d62728", lw=1.0, label="median")
-    if counts.max() > 0:
-        ax.set_yscale("log")
-    ax.set_xlabel(label)
-    ax.set_ylabel("triangles")
-    ax.legend(fontsize=8)
+def _figure_html(fig: Any, caption: str, alt: str | None = None) -> str:
+    from .report_figures import png_base64
 
-
-def _timings_figure(stages: dict[str, float], nested: dict[str, dict]) -> Any:
-    from matplotlib.figure import Figure
-
-    groups = [("pipeline", stages)] + [
-        (name, {k: float(v) for k, v in inner.items() if _is_number(v)})
-        for name, inner in nested.items()
-    ]
-    groups = [(name, g) for name, g in groups if g]
-    fig = Figure(figsize=(10.0, 0.6 + 0.35 * max(len(g) for _, g in groups)), dpi=100)
-    for ax, (name, values) in zip(np.atleast_1d(fig.subplots(1, len(groups))), groups):
-        names = list(values)[::-1]  # first stage on top
-        ax.barh(names, [values[k] for k in names], color="#3b6ea8")
-        ax.set_xlabel("seconds")
-        ax.set_title(name, fontsize=10)
-    fig.tight_layout()
-    return fig
-
-
-def _figure_html(fig: Any, caption: str) -> str:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    FigureCanvasAgg(fig)
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    data = base64.b64encode(buffer.getvalue()).decode("ascii")
+    data64 = png_base64(fig)
     return (
-        f"<figure><img alt='{_esc(caption)}' src='data:image/png;base64,{data}'>"
+        f"<figure><img alt='{_esc(alt or caption)}' src='data:image/png;base64,{data64}'>"
         f"<figcaption>{_esc(caption)}</figcaption></figure>"
     )
 
@@ -583,6 +478,7 @@ def _value_html(value: Any) -> str:
 def _float_text(value: float) -> str:
     if not math.isfinite(value):
         return str(value)
+    value = data.plain(value)
     if value != 0 and (abs(value) >= 1e7 or abs(value) < 1e-3):
         return f"{value:.4g}"
     if abs(value) >= 1000:
