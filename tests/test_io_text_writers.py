@@ -216,14 +216,27 @@ def test_2dm_round_trip(tin: SurfaceTin, tmp_path: Path) -> None:
     assert np.array_equal(e3t[:, 0], np.arange(1, tin.n_triangles + 1))
     assert np.array_equal(e3t[:, 1:4] - 1, tin.triangles)
     assert (e3t[:, 4] == 1).all()
-    assert not (tmp_path / "mesh.prj").exists()  # MDAL ignores it; none by default
 
 
-def test_2dm_prj_on_request(tmp_path: Path) -> None:
-    mesh2dm.write_2dm(grid_tin(), tmp_path / "m.2dm", prj=True)
+def test_2dm_carries_its_crs_in_sidecars(tmp_path: Path) -> None:
+    """The CRS goes beside the mesh (2DM has no place for one): a QGIS layer definition
+    and an ESRI .prj; without a CRS, neither. (It used to be no sidecar by default.)"""
+    import xml.etree.ElementTree as ET
+
+    mesh2dm.write_2dm(grid_tin(), tmp_path / "m.2dm")
     text = (tmp_path / "m.prj").read_text()
     assert "UTM_Zone_18N" in text or text == "EPSG:32618"  # ESRI WKT with pyproj
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.2dm", "m.prj"]
+    qlr = ET.parse(tmp_path / "m.qlr").getroot()
+    layer = qlr.find("maplayers/maplayer")
+    assert layer.get("type") == "mesh" and layer.findtext("provider") == "mdal"
+    assert layer.findtext("datasource") == "./m.2dm"
+    assert "UTM zone 18N" in layer.findtext("srs/spatialrefsys/wkt")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.2dm", "m.prj", "m.qlr"]
+    assert "UTM zone 18N" in mesh2dm.read_sidecar_crs(tmp_path / "m.2dm")
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    mesh2dm.write_2dm(grid_tin(), bare / "m.2dm", sidecars=False)
+    assert sorted(p.name for p in bare.iterdir()) == ["m.2dm"]
 
 
 # --------------------------------------------------------------------- atomic, dispatch
@@ -254,7 +267,8 @@ def test_existing_output_needs_overwrite(name: str, tmp_path: Path) -> None:
     assert out.read_text() == "old"
     assert write_tin(grid_tin(), out, overwrite=True) == [out]
     assert out.read_text() != "old"
-    assert [p.name for p in tmp_path.iterdir()] == [name]
+    sidecars = ["out.prj", "out.qlr"] if name.endswith(".2dm") else []  # the 2DM's CRS
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([name, *sidecars])
 
 
 def test_input_is_never_overwritten(tmp_path: Path) -> None:

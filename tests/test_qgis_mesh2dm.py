@@ -66,3 +66,25 @@ def test_2dm_opens_as_a_qgis_mesh_layer(qgs_app, tmp_path):
     )
     face = mesh.face(0)
     assert list(face) == surface.triangles[0].tolist()
+
+
+def test_qgis_opens_the_2dm_with_its_crs_from_the_layer_definition(qgs_app, tmp_path):
+    """MDAL reads no CRS for a 2DM; the .qlr written beside it gives QGIS the mesh layer
+    with its CRS set, from any working directory (the path inside is relative)."""
+    surface = _surface()
+    path = tmp_path / "tin.2dm"
+    write_2dm(surface, path)
+    bare = qgis_core.QgsMeshLayer(str(path), "tin", "mdal")
+    assert bare.isValid() and not bare.crs().isValid()  # why the sidecar exists
+    project = qgis_core.QgsProject()
+    ok, message = qgis_core.QgsLayerDefinition.loadLayerDefinition(
+        str(path.with_suffix(".qlr")), project, project.layerTreeRoot()
+    )
+    assert ok, message
+    (layer,) = project.mapLayers().values()
+    assert layer.type() == qgis_core.QgsMapLayerType.MeshLayer
+    assert layer.isValid(), layer.error().summary()
+    assert layer.crs().authid() == "EPSG:32618"
+    assert os.path.samefile(layer.source(), path)
+    assert layer.dataProvider().vertexCount() == surface.n_vertices
+    assert layer.dataProvider().faceCount() == surface.n_triangles

@@ -14,11 +14,14 @@
 node ids, counter-clockwise in plan as the mesh stores them; material 1. Numbers use the
 shortest round-trip ``repr``.
 
-CRS: 2DM has no place for one, and QGIS's MDAL does not read a ``.prj`` beside a 2DM
-(checked with QGIS 3.22 on Debian 12: the layer's CRS stays unset with a ``.prj`` in
-ESRI WKT, WKT2 or ``EPSG:n`` form), so none is written by default. ``prj=True`` writes
-one for other tools (SMS reads ``<stem>.prj``): ESRI WKT when pyproj is installed, else
-the CRS text as given.
+CRS: 2DM has no place for one, and MDAL's 2DM driver reads none (its loader parses
+``ND``/``E3T``/``E4Q`` cards only; checked with QGIS 3.22 on Debian 12: a ``.prj`` beside
+the mesh in ESRI WKT, WKT2 or ``EPSG:n`` form, a ``.qmd`` metadata file and a ``.qml``
+style all leave the layer's CRS unset). So two sidecars are written when the TIN has a
+CRS: ``<stem>.qlr``, a QGIS layer definition naming the mesh (relative path) with its CRS,
+which QGIS opens as the mesh layer with the CRS set (Layer > Add from Layer Definition
+File, or dropped on the map); and ``<stem>.prj`` in ESRI WKT (pyproj; else the CRS text)
+for SMS and other tools that read one.
 """
 
 from __future__ import annotations
@@ -60,32 +63,96 @@ def prj_path(path: str | os.PathLike[str]) -> Path:
     return Path(path).with_suffix(".prj")
 
 
+def qlr_path(path: str | os.PathLike[str]) -> Path:
+    """The QGIS layer definition of a 2DM file: ``mesh.2dm`` → ``mesh.qlr``."""
+    return Path(path).with_suffix(".qlr")
+
+
+def crs_sidecars(path: str | os.PathLike[str]) -> list[Path]:
+    """The files beside a 2DM that carry its CRS (see the module notes)."""
+    return [qlr_path(path), prj_path(path)]
+
+
+def _qlr_text(mesh: Path, crs: str) -> str:
+    from xml.sax.saxutils import escape, quoteattr
+
+    wkt, authid = crs, ""
+    try:
+        import pyproj
+
+        parsed = pyproj.CRS.from_user_input(crs)
+        wkt = parsed.to_wkt("WKT2_2019")
+        code = parsed.to_authority()
+        authid = f"{code[0]}:{code[1]}" if code else ""
+    except ImportError:
+        pass
+    layer_id = "tin_refine_" + "".join(c if c.isalnum() else "_" for c in mesh.stem)
+    source = "./" + mesh.name
+    name = mesh.stem
+    auth = f"<authid>{escape(authid)}</authid>" if authid else ""
+    return (
+        "<!DOCTYPE qgis-layer-definition>\n<qlr>\n"
+        '  <layer-tree-group expanded="1" name="" checked="Qt::Checked">\n'
+        f'    <layer-tree-layer id={quoteattr(layer_id)} expanded="1" name={quoteattr(name)} '
+        f'providerKey="mdal" source={quoteattr(source)} checked="Qt::Checked"/>\n'
+        "  </layer-tree-group>\n  <maplayers>\n"
+        '    <maplayer type="mesh">\n'
+        f"      <id>{escape(layer_id)}</id>\n"
+        f"      <datasource>{escape(source)}</datasource>\n"
+        f"      <layername>{escape(name)}</layername>\n"
+        f"      <srs><spatialrefsys><wkt>{escape(wkt)}</wkt>{auth}</spatialrefsys></srs>\n"
+        "      <provider>mdal</provider>\n"
+        "    </maplayer>\n  </maplayers>\n</qlr>\n"
+    )
+
+
+def read_sidecar_crs(path: str | os.PathLike[str]) -> str | None:
+    """The CRS a 2DM's sidecars state (the ``.qlr``'s WKT, else the ``.prj``), or None."""
+    import xml.etree.ElementTree as ET
+
+    qlr, prj = qlr_path(path), prj_path(path)
+    if qlr.exists():
+        try:
+            wkt = ET.parse(qlr).getroot().findtext(".//maplayer/srs/spatialrefsys/wkt")
+        except ET.ParseError:
+            wkt = None
+        if wkt:
+            return wkt
+    if prj.exists():
+        text = prj.read_text(encoding="utf-8", errors="replace").strip()
+        return text or None
+    return None
+
+
 def write_2dm(
     tin: SurfaceTin,
     path: str | os.PathLike[str],
     *,
     overwrite: bool = False,
     inputs: Iterable[str | os.PathLike[str]] = (),
-    prj: bool = False,
+    sidecars: bool = True,
     name: str | None = None,
 ) -> None:
-    """Write ``tin`` as a 2DM mesh (see the module docstring), plus ``<stem>.prj`` with
-    the CRS when ``prj`` (default: False) and ``tin.crs`` is set.
+    """Write ``tin`` as a 2DM mesh (see the module docstring), plus its CRS sidecars
+    ``<stem>.qlr`` and ``<stem>.prj`` when ``sidecars`` (default) and ``tin.crs`` is set.
 
-    Atomic: each file is written under a temporary name and renamed once both are
-    complete (a failure leaves neither); both targets are checked first (exists without
-    ``overwrite``, or one of ``inputs``).
+    Under the output rule (:mod:`.atomic`): each file is written under a temporary name,
+    read back and renamed once all are complete (a failure leaves none); every target is
+    checked first (exists without ``overwrite``, or one of ``inputs``).
     """
     path = Path(path)
     inputs = [Path(p) for p in inputs]
     check_output(path, inputs, overwrite)
-    sidecar = prj_path(path) if prj and tin.crs else None
-    if sidecar is not None:
+    extra = crs_sidecars(path) if sidecars and tin.crs else []
+    for sidecar in extra:
         check_output(sidecar, inputs, overwrite)
     check_finite(tin, path)
     with atomic_path(path, overwrite=overwrite) as tmp:
         with open(tmp, "w", encoding="utf-8", newline="\n") as out:
             write_2dm_stream(out, tin, name=name or path.stem)
-        if sidecar is not None:  # renamed before the mesh; a failure here leaves neither
-            with atomic_path(sidecar, overwrite=overwrite) as tmp_prj:
+        if extra:  # renamed before the mesh; a failure here leaves none
+            qlr, prj = extra
+            with atomic_path(qlr, overwrite=overwrite) as tmp_qlr:
+                tmp_qlr.write_text(_qlr_text(path, str(tin.crs)), encoding="utf-8")
+            with atomic_path(prj, overwrite=overwrite) as tmp_prj:
                 tmp_prj.write_text(_prj_text(str(tin.crs)), encoding="utf-8")

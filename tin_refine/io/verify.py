@@ -291,6 +291,7 @@ _CHECKS: dict[str, Callable[[Path], None]] = {
     ".htm": _html,
     ".2dm": _mesh2dm,
     ".prj": _text,
+    ".qlr": _xml,
     ".npz": _npz,
 }
 

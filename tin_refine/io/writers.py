@@ -52,9 +52,13 @@ def output_paths(path: str | os.PathLike[str], format: str | None = None) -> lis
 
 
 def output_files(path: str | os.PathLike[str], format: str | None = None) -> list[Path]:
-    """Every file :func:`write_tin` may make for ``path``: the main files, and a
-    Shapefile set's ``.shx``, ``.dbf``, ``.prj`` and ``.cpg``."""
+    """Every file :func:`write_tin` may make for ``path``: the main files, a Shapefile
+    set's ``.shx``, ``.dbf``, ``.prj`` and ``.cpg``, a 2DM's CRS sidecars."""
     name = format_for(path, format)
+    if name == "2dm":
+        from .mesh2dm import crs_sidecars
+
+        return [Path(path), *crs_sidecars(path)]
     if name != "shp":
         return output_paths(path, name)
     from .gpkg import SHAPEFILE_PARTS, shapefile_paths
