@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pyproj = pytest.importorskip("pyproj")
+
 pyogrio = pytest.importorskip("pyogrio")
 shapely = pytest.importorskip("shapely")
 
@@ -74,7 +76,12 @@ def test_gpkg_layers_crs_and_counts(tin: SurfaceTin, tmp_path: Path) -> None:
     counts["constraint_edges"] = len(tin.constraint_edges)
     for layer, count in counts.items():
         info = pyogrio.read_info(out, layer=layer)
-        assert info["crs"] == "EPSG:32618"
+        # the TIN's CRS compounded with the height CRS of its datum, axis up (issue 16)
+        crs = pyproj.CRS.from_wkt(info["crs"])
+        horizontal, vertical = crs.sub_crs_list
+        assert horizontal.to_epsg() == 32618
+        assert vertical.name == f"{tin.vertical_datum} height"
+        assert vertical.axis_info[0].direction == "up"
         assert info["features"] == count
         assert info["layer_metadata"]["z_positive"] == "up"
         assert info["layer_metadata"]["depth_positive"] == "down"
@@ -267,7 +274,9 @@ def test_gpkg_without_constraint_edges(tmp_path: Path) -> None:
     gpkg.write_gpkg(t, tmp_path / "t.gpkg")
     info = pyogrio.read_info(tmp_path / "t.gpkg", layer="constraint_edges")
     assert info["features"] == 0 and info["geometry_type"] == "LineString Z"
-    assert info["crs"] == "EPSG:32618"
+    from tin_refine.products.vertical import horizontal_crs
+
+    assert horizontal_crs(info["crs"]) == "EPSG:32618"
 
 
 # ------------------------------------------------------------- GeoPackage: bulk vs GDAL path
@@ -444,7 +453,10 @@ for name in ("triangles", "vertices", "constraint_edges"):
     layer = QgsVectorLayer(f"{path}|layername={name}", name, "ogr")
     assert layer.isValid(), name
     ids = layer.getFeatures(QgsFeatureRequest().setFilterRect(QgsRectangle(*box)))
-    print(name, layer.featureCount(), layer.crs().authid(), int(layer.hasSpatialIndex()),
+    crs = layer.crs()
+    vertical = "up" if 'AXIS["Gravity-related height",UP]' in crs.toWkt() else "none"
+    print(name, layer.featureCount(), crs.description().replace(" ", "_") + ":" + vertical,
+          int(layer.hasSpatialIndex()),
           sum(1 for _ in ids))
 """
 
@@ -480,5 +492,7 @@ def test_gpkg_bulk_output_opens_in_qgis(tmp_path: Path) -> None:
         "constraint_edges": len(tin.constraint_edges),
     }
     # QgsFeatureSource.SpatialIndexPresence: 2 = SpatialIndexPresent.
-    assert all(crs == "EPSG:32618" and index == "2" for _, _, crs, index, _ in lines)
+    # the compound CRS: UTM 18N + the datum's height CRS, axis up (issue 16)
+    compound = f"WGS_84_/_UTM_zone_18N_+_{tin.vertical_datum.replace(' ', '_')}_height:up"
+    assert all(crs == compound and index == "2" for _, _, crs, index, _ in lines), lines
     assert all(int(hits) > 0 for *_, hits in lines[:2])

@@ -231,6 +231,19 @@ def _write_metadata_table(path: Path, tin: SurfaceTin) -> None:
 # ---------------------------------------------------------------------------- writers
 
 
+def layer_crs(tin: SurfaceTin, driver: str) -> str | None:
+    """The CRS a layer is written with: in a GeoPackage, the TIN's CRS compounded with
+    the height CRS of its vertical datum (axis up; GDAL stores it as ``COMPD_CS`` in
+    ``gpkg_spatial_ref_sys``), so Z's datum and sign come with the CRS; the horizontal CRS
+    alone without a datum or pyproj, and in a Shapefile's ``.prj`` (ESRI WKT has no
+    compound CRS)."""
+    if driver != "GPKG" or not tin.crs:
+        return tin.crs
+    from ..products.vertical import compound_wkt
+
+    return compound_wkt(tin.crs, tin.vertical_datum) or tin.crs
+
+
 def _write_layer(path: Path, layer: VectorLayer, tin: SurfaceTin, driver: str, **kw) -> None:
     raw.write(
         str(path),
@@ -240,7 +253,7 @@ def _write_layer(path: Path, layer: VectorLayer, tin: SurfaceTin, driver: str, *
         layer=layer.name,
         driver=driver,
         geometry_type=layer.geometry_type,
-        crs=tin.crs,
+        crs=layer_crs(tin, driver),
         promote_to_multi=False,
         nan_as_null=False,
         **kw,

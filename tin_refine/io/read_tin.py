@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SurveyError
+from ..products.vertical import horizontal_crs
 from ..survey import LINE_KINDS, VERTEX_SOURCES, SurfaceTin
 
 
@@ -94,7 +95,7 @@ def read_tin(path: str | os.PathLike[str]) -> SurfaceTin:
         triangles=triangles.astype(np.int64),
         constraint_edges=edges.astype(np.int64),
         constraint_kind=kinds,
-        crs=info.get("crs"),
+        crs=horizontal_crs(info.get("crs")),  # the vertical part is vertical_datum
         vertical_datum=None if datum in (None, "", "unknown") else datum,
     )
 

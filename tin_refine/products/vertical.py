@@ -99,3 +99,22 @@ def compound_wkt(horizontal: str | None, datum: str | None) -> str | None:
         }
     )
     return compound.to_wkt("WKT2_2019")
+
+
+def horizontal_crs(crs: str | None) -> str | None:
+    """The horizontal part of ``crs`` as ``AUTHORITY:code`` where it has one (else its
+    WKT2): what a compound CRS a product stores (GeoPackage, GeoTIFF) reads back as for
+    the code that works in the plane. Other CRSs, and any without pyproj, unchanged."""
+    if not crs or re.fullmatch(r"[A-Za-z]+:\w+", crs):
+        return crs
+    try:
+        import pyproj
+
+        parsed = pyproj.CRS.from_user_input(crs)
+    except Exception:  # noqa: BLE001 - pyproj missing or a CRS it cannot read: as given
+        return crs
+    if not parsed.is_compound:
+        return crs
+    h = parsed.sub_crs_list[0]
+    authority = h.to_authority(min_confidence=70)
+    return f"{authority[0]}:{authority[1]}" if authority else h.to_wkt("WKT2_2019")
