@@ -93,3 +93,33 @@ def check_finite_z(z: np.ndarray, fid: np.ndarray, where: str) -> None:
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
         raise SurveyError(f"{where}: feature {fid[first]}: Z is NaN ({int(bad.sum())} values)")
+
+
+#: Field names that state a sounding's own vertical uncertainty (95 %, metres), compared
+#: case-insensitively: a generic name, total propagated uncertainty, S-57's SOUACC.
+UNCERTAINTY_NAMES = ("uncertainty", "tpu", "souacc")
+
+
+def uncertainty_field(fields: list[str]) -> str | None:
+    """The field of ``fields`` that states each sounding's uncertainty, or None."""
+    for wanted in UNCERTAINTY_NAMES:
+        for f in fields:
+            if f.lower() == wanted:
+                return f
+    return None
+
+
+def check_uncertainty(
+    values: np.ndarray, fid: np.ndarray, field: str, where: str, item: str = "feature"
+) -> np.ndarray:
+    """Stated uncertainties as float64, NaN where none is stated (null); a negative or
+    infinite one is a one-line :class:`SurveyError` naming the feature."""
+    u = np.asarray(values, dtype=np.float64)
+    bad = np.isinf(u) | (u < 0)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise SurveyError(
+            f"{where}: {item} {int(fid[k])}: {field} = {float(u[k])!r} is no uncertainty "
+            "(a finite number of metres >= 0, or empty)"
+        )
+    return u

@@ -110,6 +110,9 @@ class _Soundings:
     z: np.ndarray
     n_read: int
     n_merged: int
+    #: Each kept sounding's stated 95 % uncertainty, NaN where its input states none;
+    #: None when no input states one.
+    uncertainty: np.ndarray | None = None
 
 
 @dataclass
@@ -162,7 +165,7 @@ def build_tin(
     # next: held, they raised the peak of a 1e6-sounding build from 570 to 706 MB.
     api.release_memory()
     keep, domain = stage.run("domain", lambda: _domain(survey, tin, lines, len(snd.z), opts))
-    surface = _compact(survey, tin, z, source, lines, keep)
+    surface = _compact(survey, tin, z, source, lines, keep, _vertex_uncertainty(tin, snd))
     timings["total"] = time.perf_counter() - total_start
 
     # The surface keeps only vertices of water triangles: the soundings it lost are outside,
@@ -227,12 +230,29 @@ def _merge_soundings(survey: Survey, opts: BuildOptions) -> _Soundings:
     cluster_of[order] = order[leader_sorted]  # leader of each point, as an original index
     leaders = np.flatnonzero(cluster_of == np.arange(n))  # kept, in input order
     kept_z = z[leaders]
+    u = _stated_uncertainty(survey)
+    kept_u = None if u is None else u[leaders]
     if opts.merge_rule == "mean":
         slot = np.searchsorted(leaders, cluster_of)
         sums = np.bincount(slot, weights=z, minlength=len(leaders))
         counts = np.bincount(slot, minlength=len(leaders))
         kept_z = sums / counts
-    return _Soundings(xy[leaders], kept_z, n, n - len(leaders))
+        if u is not None:  # a mean of soundings is as uncertain as the worst stated one
+            worst = np.full(len(leaders), -np.inf)
+            np.maximum.at(worst, slot, np.where(np.isfinite(u), u, -np.inf))
+            kept_u = np.where(np.isfinite(worst), worst, np.nan)
+    return _Soundings(xy[leaders], kept_z, n, n - len(leaders), kept_u)
+
+
+def _stated_uncertainty(survey: Survey) -> np.ndarray | None:
+    """Every sounding's stated uncertainty (NaN where its layer states none), or None."""
+    if all(p.uncertainty is None for p in survey.soundings):
+        return None
+    return np.concatenate([
+        np.full(len(p.z), np.nan) if p.uncertainty is None
+        else np.asarray(p.uncertainty, dtype=np.float64)
+        for p in survey.soundings
+    ])  # fmt: skip
 
 
 def _collect_lines(survey: Survey, snd: _Soundings, opts: BuildOptions) -> _Constraints:
@@ -605,7 +625,18 @@ def _trim_long_hull_triangles(tin: Any, keep: np.ndarray, max_edge: float) -> np
 # --- output ---------------------------------------------------------------------------------
 
 
-def _compact(survey, tin, z, source, lines: _Constraints, keep) -> SurfaceTin:
+def _vertex_uncertainty(tin: Any, snd: _Soundings) -> np.ndarray | None:
+    """Per vertex of ``tin`` its stated uncertainty: the soundings' own (the engine keeps
+    the input points first, in order), NaN for line and Steiner vertices; None when no
+    input states one."""
+    if snd.uncertainty is None:
+        return None
+    out = np.full(tin.n_vertices, np.nan)
+    out[: len(snd.z)] = snd.uncertainty
+    return out
+
+
+def _compact(survey, tin, z, source, lines: _Constraints, keep, uncertainty=None) -> SurfaceTin:
     """Keeps the water triangles and the vertices they use, renumbered in order."""
     triangles = tin.triangles[keep]
     used = np.zeros(tin.n_vertices, dtype=bool)
@@ -628,6 +659,7 @@ def _compact(survey, tin, z, source, lines: _Constraints, keep) -> SurfaceTin:
         constraint_kind=kinds[on_kept].astype(np.uint8),
         crs=survey.crs,
         vertical_datum=survey.vertical_datum,
+        uncertainty=None if uncertainty is None else uncertainty[used],
     )
 
 

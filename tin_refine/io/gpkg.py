@@ -38,8 +38,10 @@ results). The Shapefile writer has only the GDAL path.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import sqlite3
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -183,7 +185,8 @@ def vector_layers(tin: SurfaceTin) -> list[VectorLayer]:
             "vertices",
             "Point Z",
             point_wkb(tin),
-            {"z": z, "depth": -z, "source": _names(tin.source, VERTEX_SOURCES, "vertex")},
+            {"z": z, "depth": -z, "source": _names(tin.source, VERTEX_SOURCES, "vertex"),
+             **_uncertainty_field(tin)},  # fmt: skip
         ),
         VectorLayer(
             "constraint_edges",
@@ -353,8 +356,39 @@ def write_gpkg(
         if bulk:
             try:
                 _fill_rows(tmp, tin)
-            except RuntimeError as exc:  # from SQLite: disk full, ...
+                _fill_uncertainty(tmp, tin)
+            except (RuntimeError, sqlite3.Error) as exc:  # from SQLite: disk full, ...
                 raise OutputError(f"{path}: writing the rows: {exc}") from exc
+
+
+def _uncertainty_field(tin: SurfaceTin) -> dict[str, np.ndarray]:
+    """The vertex layer's ``uncertainty`` field (the 95 % uncertainty the input stated
+    for the sounding, metres; null where none was stated), when the TIN has one."""
+    if tin.uncertainty is None:
+        return {}
+    return {"uncertainty": np.asarray(tin.uncertainty, dtype=np.float64)}
+
+
+def _fill_uncertainty(path: Path, tin: SurfaceTin) -> None:
+    """The bulk path's ``uncertainty`` column: the engine writes the fixed fields, this
+    adds the stated uncertainties by vertex (fid = index + 1), null where none."""
+    if tin.uncertainty is None:
+        return
+    u = np.asarray(tin.uncertainty, dtype=np.float64)
+    rows = [(None if not np.isfinite(v) else float(v), i + 1) for i, v in enumerate(u.tolist())]
+    with contextlib.closing(sqlite3.connect(path)) as db, db:
+        db.execute('ALTER TABLE "vertices" ADD COLUMN "uncertainty" REAL')
+        # The R-tree's update triggers call SpatiaLite functions this connection lacks;
+        # no geometry changes here, so they are set aside for the update and put back.
+        triggers = db.execute(
+            "SELECT name, sql FROM sqlite_master WHERE type = 'trigger' AND "
+            "tbl_name = 'vertices' AND sql LIKE '%UPDATE%'"
+        ).fetchall()
+        for name, _ in triggers:
+            db.execute(f'DROP TRIGGER "{name}"')
+        db.executemany('UPDATE "vertices" SET "uncertainty" = ? WHERE fid = ?', rows)
+        for _, sql in triggers:
+            db.execute(sql)
 
 
 def shapefile_paths(path: str | os.PathLike[str]) -> dict[str, Path]:

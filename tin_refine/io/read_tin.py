@@ -88,6 +88,7 @@ def read_tin(path: str | os.PathLike[str]) -> SurfaceTin:
             edges = _match(xyz[:, :2], ends, "constraint edge", path).reshape(-1, 2)
             kinds = _codes(efields.get("kind"), LINE_KINDS, len(egeoms), "edge kind", path)
     datum = layer_meta.get("vertical_datum")
+    stated = vfields.get("uncertainty")
     return SurfaceTin(
         vertices=np.ascontiguousarray(xyz[:, :2]),
         z=np.ascontiguousarray(xyz[:, 2]),
@@ -97,6 +98,7 @@ def read_tin(path: str | os.PathLike[str]) -> SurfaceTin:
         constraint_kind=kinds,
         crs=horizontal_crs(info.get("crs")),  # the vertical part is vertical_datum
         vertical_datum=None if datum in (None, "", "unknown") else datum,
+        uncertainty=None if stated is None else np.asarray(stated, dtype=np.float64),
     )
 
 

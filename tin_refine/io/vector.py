@@ -126,7 +126,27 @@ def read_points(
         source=where,
         crs=layer.crs,
         vertical_datum=vertical_datum or stated.get("vertical_datum") or _chart_datum(layer),
+        uncertainty=_stated_uncertainty(path, name, fields, layer.fid, index, where),
     )
+
+
+def _stated_uncertainty(
+    path: Path, name: str, fields: list[str], fid: np.ndarray, index: np.ndarray, where: str
+) -> np.ndarray | None:
+    """Each sounding's own 95 % uncertainty from the layer's ``uncertainty``/``tpu``/
+    ``souacc`` field (:data:`~tin_refine.field_rules.UNCERTAINTY_NAMES`), or None."""
+    from ..field_rules import check_uncertainty, uncertainty_field
+
+    field = uncertainty_field(fields)
+    if field is None:
+        return None
+    import pyogrio
+
+    _, _, _, data = pyogrio.raw.read(
+        str(path), layer=name, columns=[field], read_geometry=False, **layers.open_options(path)
+    )
+    values = np.asarray(data[0], dtype=np.float64)
+    return check_uncertainty(values[index], fid[index], field, where)
 
 
 def read_lines(

@@ -93,8 +93,15 @@ def read_xyz(
     layout = sniff(path, text)
     ix, iy, iz = _columns(layout, z_field, path)
     z_positive = _sign(layout, layout.names[iz], z_positive, path)
-    table = _parse(text, layout, (ix, iy, iz), path)
+    from ..field_rules import check_uncertainty, uncertainty_field
+
+    stated = uncertainty_field(list(layout.names)) if layout.has_header else None
+    iu = layout.names.index(stated) if stated is not None else None
+    table = _parse(text, layout, (ix, iy, iz) if iu is None else (ix, iy, iz, iu), path)
     line = _line_numbers(text, layout, len(table))
+    uncertainty = None
+    if iu is not None:
+        uncertainty = check_uncertainty(table[:, 3], line, stated, str(path), "line")
     z = 0.0 - table[:, 2] if z_positive == "down" else table[:, 2].copy()
     for column, what in ((2, "Z is NaN"), (0, "x is not finite"), (1, "y is not finite")):
         bad = ~np.isfinite(table[:, column])
@@ -107,6 +114,7 @@ def read_xyz(
         source=str(path),
         crs=_prj_crs(path) or assume_crs,
         vertical_datum=vertical_datum,
+        uncertainty=uncertainty,
     )
 
 
@@ -239,7 +247,12 @@ def _z_column(layout: Layout, z_field: str, path: Path) -> int:
     raise SurveyError(f"{path}: no column {z_field!r} (columns: {', '.join(layout.names)})")
 
 
-def _parse(text: str, layout: Layout, usecols: tuple[int, int, int], path: Path) -> np.ndarray:
+def _optional_float(text: str | bytes) -> float:
+    text = text.decode() if isinstance(text, bytes) else text
+    return float(text) if text.strip() else float("nan")
+
+
+def _parse(text: str, layout: Layout, usecols: tuple[int, ...], path: Path) -> np.ndarray:
     if layout.decimal_comma:
         text = text.replace(",", ".")
     try:
@@ -254,6 +267,8 @@ def _parse(text: str, layout: Layout, usecols: tuple[int, int, int], path: Path)
                 usecols=usecols,
                 ndmin=2,
                 dtype=np.float64,
+                # A fourth column (a stated uncertainty) may be empty: not stated.
+                converters={usecols[3]: _optional_float} if len(usecols) > 3 else None,
             )
     except ValueError:
         _report_bad_line(text, layout, usecols, path)
