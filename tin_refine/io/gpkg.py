@@ -186,7 +186,7 @@ def vector_layers(tin: SurfaceTin) -> list[VectorLayer]:
             "Point Z",
             point_wkb(tin),
             {"z": z, "depth": -z, "source": _names(tin.source, VERTEX_SOURCES, "vertex"),
-             **_uncertainty_field(tin)},  # fmt: skip
+             **_uncertainty_field(tin)},
         ),
         VectorLayer(
             "constraint_edges",
