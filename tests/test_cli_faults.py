@@ -161,7 +161,7 @@ FULL_DISK_CASES = {
     "grid-cog": (["grid", "{tin}", "-o", "{disk}/g.tif", "--format", "cog", "--cell", "0.5"],
                  ["g.tif"]),
     "grid-bag": (["grid", "{tin}", "-o", "{disk}/g.bag", "--cell", "0.5"], ["g.bag"]),
-    "grid-s102": (["grid", "{tin}", "-o", "{disk}/g.h5", "--cell", "0.5"], ["g.h5"]),
+    "grid-s102": (["grid", "{tin}", "-o", "{disk}/g.h5", "--cell", "0.5"], ["g.h5", "MD_g.XML"]),
     "grid-netcdf": (["grid", "{tin}", "-o", "{disk}/g.nc", "--cell", "0.5"], ["g.nc", "g_std.nc"]),
     "contours": (["contours", "{tin}", "-o", "{disk}/c.gpkg", "--interval", "1"], ["c.gpkg"]),
     "triangulate": (["triangulate", "{npz}", "-o", "{disk}/t.npz"], ["t.npz"]),

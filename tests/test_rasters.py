@@ -88,7 +88,7 @@ def test_s102_reads_back(grid, tmp_path):
     out = tmp_path / "g.h5"
     write_grid(grid, out)
     with h5py.File(out, "r") as f:
-        assert f.attrs["productSpecification"].decode() == "INT.IHO.S-102.3.0.0"
+        assert f.attrs["productSpecification"] == "INT.IHO.S-102.3.0.0"  # variable-length, as s100py
         assert f.attrs["horizontalCRS"] == 32618
         assert f.attrs["verticalDatum"] == 12  # MLLW
         assert f.attrs["verticalCS"] == 6498  # depth, positive down

@@ -13,6 +13,7 @@ Given to ``tin-refine grid``/``build`` as ``--metadata F.toml``::
     survey_ids = ["H13000", "F00788"]   # the source surveys
     producer_code = "US00"              # S-102 file names: 102PPPP…
     abstract = "…"                      # replaces the generated one
+    geographic_identifier = "Cove Point, MD, USA"   # S-102 geographicIdentifier
 
 Every key is optional; a product without them says "not given" rather than inventing a
 value, and the command's summary names the missing ones.
@@ -47,6 +48,7 @@ class ProductMetadata:
     survey_ids: tuple[str, ...] = field(default_factory=tuple)
     producer_code: str | None = None
     abstract: str | None = None
+    geographic_identifier: str | None = None
 
     def __post_init__(self) -> None:
         if self.role not in ROLES:

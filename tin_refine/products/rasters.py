@@ -32,8 +32,16 @@ Formats (chosen by extension, or by ``format=``):
     ``QualityOfBathymetryCoverage`` whose id grid marks measured-adjacent (1) and
     interpolated (2) cells, described in its ``featureAttributeTable`` (only
     measured-adjacent cells are assessed as surveyed). Extrapolated cells are fill values.
-    S-102 has no place for the interpolation part; the discovery metadata beside it
-    (``MD_<name>.xml``) describes the model.
+    S-102 has no place for the interpolation part; the ISO 19115-3 discovery metadata
+    beside it (``MD_<name>.XML``, named in the root's ``metadata`` attribute;
+    :mod:`tin_refine.products.s100_metadata`) describes the model. Compared with a file
+    s100py 2.0.1 writes for the same grid (``tests/test_s102_s100py.py``): the same
+    groups, datasets and attribute types, strings variable-length, bounds float32 (the
+    instances' in CRS units at the cells' outer edges), ``extent`` as s100py writes it.
+    Kept apart on purpose: ``horizontalPositionUncertainty``/``verticalUncertainty`` are
+    -1.0 (S-100's "unknown", where s100py leaves 0.0), ``timePoint`` is the creation time
+    (s100py writes ``10101T000000Z``), ``issueTime`` is given, and the quality coverage
+    has its ``featureAttributeTable`` (S-102 3.0 requires it with the id grid).
 ``nc`` (``.nc``)
     CF-1.8 netCDF (classic 64-bit-offset format, written directly by numpy, so no netCDF
     library is needed), GMT-readable: variables ``x``, ``y`` (cell centres, y increasing),
@@ -67,6 +75,7 @@ from .grid import (
     Grid,
 )
 from .metadata import ProductMetadata
+from .s100_metadata import discovery_path
 from .vertical import compound_wkt, vertical_wkt1
 
 FORMATS = ("tif", "cog", "bag", "s102", "nc")
@@ -97,6 +106,8 @@ def output_paths(path: str | os.PathLike[str], format: str) -> list[Path]:
     path = Path(path)
     if format == "nc":
         return [path, std_path(path)]
+    if format == "s102":
+        return [path, discovery_path(path)]
     return [path]
 
 
@@ -460,15 +471,17 @@ def _set(obj, **attrs) -> None:
         if isinstance(value, str):
             import h5py
 
-            obj.attrs.create(key, value, dtype=h5py.string_dtype("utf-8", len(value) or 1))
+            obj.attrs.create(key, value, dtype=h5py.string_dtype("utf-8"))  # variable length, as s100py
         else:
             obj.attrs[key] = value
 
 
 def _grid_instance_attrs(grid: Grid) -> dict:
     """Grid geometry of a feature instance: the south-west cell centre, spacing, counts
-    and the bounds of the cell centres (CRS units: the instance's CRS is projected)."""
+    and the bounds of the cells' outer edges, float32 (CRS units: the instance's CRS is
+    projected), as s100py writes them."""
     x, y = grid.cell_centres()
+    xmin, ymin, xmax, ymax = grid.bounds
     return {
         "gridOriginLongitude": np.float64(x[0]),
         "gridOriginLatitude": np.float64(y[-1]),
@@ -478,10 +491,10 @@ def _grid_instance_attrs(grid: Grid) -> dict:
         "numPointsLatitudinal": np.uint32(grid.ny),
         "startSequence": "0,0",
         "numGRP": np.uint8(1),
-        "westBoundLongitude": np.float64(x[0]),
-        "eastBoundLongitude": np.float64(x[-1]),
-        "southBoundLatitude": np.float64(y[-1]),
-        "northBoundLatitude": np.float64(y[0]),
+        "westBoundLongitude": np.float32(xmin),
+        "eastBoundLongitude": np.float32(xmax),
+        "southBoundLatitude": np.float32(ymin),
+        "northBoundLatitude": np.float32(ymax),
     }
 
 
@@ -494,7 +507,7 @@ def _container_attrs(data_coding_format: int) -> dict:
         "verticalUncertainty": np.float32(-1.0),
         "numInstances": np.uint8(1),
         "sequencingRule.type": np.uint8(1),  # linear
-        "sequencingRule.scanDirection": "Easting,Northing",
+        "sequencingRule.scanDirection": "Easting, Northing",
         "interpolationType": np.uint8(1),  # nearest neighbour: cells hold their values
         "dataOffsetCode": np.uint8(5),  # the value is at the cell centre
     }
@@ -528,14 +541,51 @@ def write_s102(
     values["uncertainty"] = np.where(valid, grid.uncertainty[::-1], np.float32(S102_FILL))
     quality = np.where(valid, grid.flag[::-1], 0).astype(np.uint32)
     now = _dt.datetime.now(_dt.timezone.utc)
-    with atomic_path(Path(path), overwrite=overwrite) as tmp, hdf5_file(tmp) as f:
-        _s102_root(f, grid, epsg, datum, now)
-        _s102_feature_information(f)
-        _s102_bathymetry(f, grid, values, now)
-        _s102_quality(f, grid, quality)
+    meta = metadata or ProductMetadata()
+    discovery = discovery_path(path)
+    # Nested, as netCDF's pair: the metadata is renamed into place only if the dataset
+    # it describes was written and read back.
+    with (
+        atomic_path(discovery, overwrite=overwrite) as tmp_md,
+        atomic_path(Path(path), overwrite=overwrite) as tmp,
+    ):
+        tmp_md.write_text(_s102_discovery(grid, Path(path), epsg, datum, now, meta), "utf-8")
+        with hdf5_file(tmp) as f:
+            _s102_root(f, grid, epsg, datum, now, discovery.name, meta)
+            _s102_feature_information(f)
+            _s102_bathymetry(f, grid, values, now)
+            _s102_quality(f, grid, quality)
 
 
-def _s102_root(f, grid: Grid, epsg: int, datum: int, now: _dt.datetime) -> None:
+def _s102_discovery(
+    grid: Grid, path: Path, epsg: int, datum: int, now: _dt.datetime, meta: ProductMetadata
+) -> str:
+    from .s100_metadata import discovery_xml
+
+    title = meta.title or f"Bathymetric surface {path.stem} (S-102)"
+    abstract = meta.abstract or (
+        "Gridded bathymetry (IHO S-102 3.0): linear interpolation of a conforming Delaunay "
+        f"TIN at cell centres by {_generator()}; depth positive down, metres, below "
+        f"{_datum(grid)}. The uncertainty band is the total: " + grid.describe_uncertainty()
+        + ". Its interpolation part, which S-102 has no place for, is the GeoTIFF's "
+        "interpolation_uncertainty band."
+    )  # fmt: skip
+    lineage = (
+        "Source surveys: " + ", ".join(meta.survey_ids) if meta.survey_ids
+        else "Source surveys not given (tin-refine --metadata)"
+    )  # fmt: skip
+    return discovery_xml(
+        dataset=path.name, title=title, abstract=abstract, epsg=epsg,
+        vertical_datum=_datum(grid), vertical_datum_code=datum,
+        bounds=_geographic_bounds(grid, epsg), created=now, meta=meta, lineage=lineage,
+        generator=_generator(),
+    )  # fmt: skip
+
+
+def _s102_root(
+    f, grid: Grid, epsg: int, datum: int, now: _dt.datetime, discovery: str,
+    meta: ProductMetadata,
+) -> None:  # fmt: skip
     root = {
         "productSpecification": "INT.IHO.S-102.3.0.0",
         "issueDate": now.strftime("%Y%m%d"),
@@ -545,15 +595,18 @@ def _s102_root(f, grid: Grid, epsg: int, datum: int, now: _dt.datetime) -> None:
         "verticalCoordinateBase": np.uint8(2),  # vertical datum
         "verticalDatumReference": np.uint8(1),  # the S-100 vertical datum list
         "verticalDatum": np.uint16(datum),
+        "metadata": discovery,  # the discovery metadata file beside the dataset
     }
+    if meta.geographic_identifier:
+        root["geographicIdentifier"] = meta.geographic_identifier
     bounds = _geographic_bounds(grid, epsg)
     if bounds is not None:
         west, south, east, north = bounds
         root.update(
-            westBoundLongitude=np.float64(west),
-            eastBoundLongitude=np.float64(east),
-            southBoundLatitude=np.float64(south),
-            northBoundLatitude=np.float64(north),
+            westBoundLongitude=np.float32(west),
+            eastBoundLongitude=np.float32(east),
+            southBoundLatitude=np.float32(south),
+            northBoundLatitude=np.float32(north),
         )
     _set(f, **root)
 
@@ -568,13 +621,13 @@ def _s102_feature_information(f) -> None:
         data=np.array(["BathymetryCoverage", "QualityOfBathymetryCoverage"], dtype=object),
         dtype=h5py.string_dtype("utf-8"),
     )
-    fill = f"{S102_FILL:.1f}"
+    fill = f"{S102_FILL:.0f}"
     group.create_dataset(
         "BathymetryCoverage",
         data=_strings(
             [
-                ("depth", "Depth", "metres", fill, "H5T_FLOAT", "-14", "11050", "closedInterval"),
-                ("uncertainty", "Uncertainty", "metres", fill, "H5T_FLOAT", "0", "",
+                ("depth", "depth", "metres", fill, "H5T_FLOAT", "-14", "11050", "closedInterval"),
+                ("uncertainty", "uncertainty", "metres", fill, "H5T_FLOAT", "0", "",
                  "geSemiInterval"),
             ],
             names,
@@ -598,6 +651,8 @@ def _s102_bathymetry(f, grid: Grid, values: np.ndarray, now: _dt.datetime) -> No
     )
     instance = container.create_group("BathymetryCoverage.01")
     _set(instance, **_grid_instance_attrs(grid))
+    # The grid envelope as s100py writes it: low (0, 0), high (rows, columns).
+    instance.create_dataset("extent", data=np.array([[0, 0], [grid.ny, grid.nx]], np.int64))
     group = instance.create_group("Group_001")
     valid = values["depth"] != np.float32(S102_FILL)
     depth, unc = values["depth"][valid], values["uncertainty"][valid]
@@ -618,6 +673,8 @@ def _s102_quality(f, grid: Grid, quality: np.ndarray) -> None:
     container = f.create_group("QualityOfBathymetryCoverage")
     _set(container, **_container_attrs(9))
     text = h5py.string_dtype("utf-8")
+    container.create_dataset("axisNames", data=np.array(["Easting", "Northing"], dtype=object),
+                             dtype=text)  # fmt: skip
     table = np.array(
         [
             (FLAG_MEASURED, 1, 0, 0, 1, 3, "tin-refine: a sounding in or next to the cell"),
