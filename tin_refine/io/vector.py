@@ -82,11 +82,18 @@ def read_points(
     Z comes from ``z_field`` when named; else from the layer's depth-like field when it has
     one (positive down by default); else from the geometry (``z_positive`` required).
     MultiPoints are split, every sounding keeping its feature id. Text files (``.xyz``,
-    ``.csv`` …) go to :func:`tin_refine.io.xyz.read_xyz`; S-57 cells default to ``SOUNDG``.
+    ``.csv`` …) go to :func:`tin_refine.io.xyz.read_xyz`, gridded surveys (``.bag``,
+    ``.tif``) to :func:`tin_refine.io.raster_points.read_raster_points`; S-57 cells
+    default to ``SOUNDG``.
     ``assume_crs`` is used when the file states no CRS (the file's own CRS wins).
     """
     _check_sign(z_positive)
     path, layer_name = layers.parse_spec(spec)
+    from .raster_points import is_raster, read_raster_points
+
+    if is_raster(path):
+        return read_raster_points(path, z_field=z_field, z_positive=z_positive,
+                                  vertical_datum=vertical_datum, assume_crs=assume_crs)  # fmt: skip
     if layers.is_text(path):
         from . import xyz
 
