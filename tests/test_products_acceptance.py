@@ -133,6 +133,17 @@ def test_netcdf_passes_the_cf_checker(sample):
         assert r.returncode == 0 and "All tests passed!" in r.stdout, r.stdout[-3000:]
 
 
+def test_gdal_reads_the_netcdf_vertical_crs_with_its_axis(sample):
+    pyproj = pytest.importorskip("pyproj")
+    out = grid_sample(sample, "dem.nc")
+    # GDAL took the horizontal-only spatial_ref before crs_wkt: no vertical CRS.
+    with rasterio.open(f'NETCDF:"{out}":z') as src:
+        crs = pyproj.CRS.from_wkt(src.crs.to_wkt())
+    assert crs.is_compound
+    vertical = crs.sub_crs_list[1]
+    assert vertical.axis_info[0].direction == "up" and "MLLW" in vertical.name
+
+
 METADATA = """
 title = "Cove Point test grid"
 organisation = "Test Hydrographic Office"

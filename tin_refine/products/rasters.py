@@ -790,7 +790,8 @@ def _nc_crs_attrs(grid: Grid) -> dict:
     if compound:
         attrs["crs_wkt"] = compound
         attrs["geopotential_datum_name"] = _datum(grid)
-    attrs["spatial_ref"] = str(cf.get("crs_wkt", ""))
+    # GDAL reads spatial_ref first: the compound WKT gives it the vertical CRS too.
+    attrs["spatial_ref"] = compound or str(cf.get("crs_wkt", ""))
     return attrs
 
 
