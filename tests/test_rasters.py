@@ -302,3 +302,16 @@ def test_cli_build_dem_needs_a_cell(tmp_path):
     assert r.returncode == 1 and len(r.stderr.strip().splitlines()) == 1
     assert "--cell must be a positive number" in r.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_s102_depth_at_the_datum_is_zero_not_minus_zero(grid, tmp_path):
+    import dataclasses
+
+    elevation = grid.elevation.copy()
+    elevation[np.isfinite(elevation)] = 0.0  # a drying line at the datum
+    out = tmp_path / "g.h5"
+    write_grid(dataclasses.replace(grid, elevation=elevation), out)
+    with h5py.File(out, "r") as f:
+        depth = f["BathymetryCoverage/BathymetryCoverage.01/Group_001/values"][...]["depth"]
+    at_datum = depth[depth != 1_000_000.0]
+    assert at_datum.size and (at_datum == 0).all() and not np.signbit(at_datum).any()

@@ -196,8 +196,9 @@ class Grid:
 
     @property
     def depth(self) -> np.ndarray:
-        """Depth positive down (``-elevation``), float32, NaN = nodata."""
-        return -self.elevation
+        """Depth positive down (``-elevation``), float32, NaN = nodata; a cell at the
+        datum is 0, not -0 (which S-102 readers print)."""
+        return np.float32(0.0) - self.elevation
 
     @property
     def std(self) -> np.ndarray:
