@@ -315,3 +315,15 @@ def test_s102_depth_at_the_datum_is_zero_not_minus_zero(grid, tmp_path):
         depth = f["BathymetryCoverage/BathymetryCoverage.01/Group_001/values"][...]["depth"]
     at_datum = depth[depth != 1_000_000.0]
     assert at_datum.size and (at_datum == 0).all() and not np.signbit(at_datum).any()
+
+
+def test_cli_grid_says_what_a_chart_office_will_ask_for(harbour_tin, tmp_path):
+    """The S-102 name rule and the missing --metadata keys were in the JSON summary only."""
+    tin, _ = harbour_tin
+    r = cli("grid", str(tin), "-o", str(tmp_path / "g.h5"), "--cell", "5")
+    assert r.returncode == 0, r.stderr
+    warnings = [ln for ln in r.stderr.splitlines() if ln.startswith("tin-refine: warning:")]
+    assert any("S-102 file names are 102" in w for w in warnings), r.stderr
+    assert any("organisation" in w and "--metadata" in w for w in warnings), r.stderr
+    r = cli("grid", str(tin), "-o", str(tmp_path / "102US00HARB.h5"), "--cell", "5", "-q")
+    assert r.returncode == 0 and r.stderr == "", r.stderr

@@ -325,6 +325,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.dem is not None:
         summary["dem"] = grid_cli.write_dem(surface, args, inputs)
         summary["outputs"] += summary["dem"]["outputs"]
+        for note in summary["dem"]["notes"]:
+            log.warning(note)
     summary["geodesic"] = geodesic_figures
     if args.report_html:
         from ..products.grid import UncertaintyModel

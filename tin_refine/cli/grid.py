@@ -258,6 +258,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         inputs=inputs,
     )
     log.progress("grid", 1.0)
+    for note in figures["notes"]:  # what a chart office will ask for, said, not only in JSON
+        log.warning(note)
     return {
         "input": str(args.tin),
         "grid": figures,
