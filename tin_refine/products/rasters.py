@@ -44,7 +44,8 @@ Formats (chosen by extension, or by ``format=``):
     has its ``featureAttributeTable`` (S-102 3.0 requires it with the id grid).
 ``nc`` (``.nc``)
     CF-1.8 netCDF (classic 64-bit-offset format, written directly by numpy, so no netCDF
-    library is needed), GMT-readable: variables ``x``, ``y`` (cell centres, y increasing),
+    library is needed), GMT-readable, pixel-registered (``node_offset = 1``, so GMT's
+    region is the cells' edges as GDAL's): variables ``x``, ``y`` (cell centres, y increasing),
     ``z`` = elevation positive up first (GMT reads it; GDAL as ``NETCDF:file:z``), then
     ``uncertainty``, ``interpolation_uncertainty`` (95 %) and ``flag`` (CF flag values),
     NaN fill, the CRS as a CF grid mapping ``crs`` with its
@@ -811,20 +812,22 @@ def _nc_grid(grid: Grid, bands: list[tuple[str, np.ndarray, dict]], path: Path, 
         "history": f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%dT%H:%M:%SZ} {_generator()}",
         "references": "tin-refine README, section The DEM's uncertainty",
         "comment": "Not for navigation unless the producing office states otherwise.",
-        # No GMT node_offset: with it GMT and GDAL read actual_range as cell edges, where
-        # CF has it the coordinate values' range (the cell centres).
         "vertical_datum": _datum(grid),
         "flag_legend": FLAG_LEGEND,
+        # GMT's pixel registration: the values are at cell centres, the region is their
+        # edges, as GDAL reads it. x and y carry no actual_range: GMT takes it as the
+        # region (edges) where CF has it the coordinate values' range (centres).
+        "node_offset": np.int32(1),
     }
     variables = [
         ("crs", (), _nc_crs_attrs(grid), np.zeros(1, dtype=">i4")),
         ("x", ("x",), {"long_name": "x coordinate of projection (cell centre)",
                        "standard_name": "projection_x_coordinate", "axis": "X",
-                       "units": "m", "actual_range": np.array([x[0], x[-1]])},
+                       "units": "m"},
          x.astype(">f8")),
         ("y", ("y",), {"long_name": "y coordinate of projection (cell centre)",
                        "standard_name": "projection_y_coordinate", "axis": "Y",
-                       "units": "m", "actual_range": np.array([y[-1], y[0]])},
+                       "units": "m"},
          y[::-1].astype(">f8")),
     ]  # fmt: skip
     for name, values, attrs in bands:
