@@ -151,6 +151,8 @@ individual = "A. Surveyor"
 position = "Hydrographer"
 licence = "CC-BY-4.0"
 survey_ids = ["H12345", "US4MD81M"]
+survey_start = 2019-06-03
+survey_end = "2019-07-21"
 """
 
 
@@ -186,18 +188,46 @@ def test_bag_has_a_height_axis_metadata_and_passes_hyo2_bag(sample):
                  "Cove Point test grid"):  # fmt: skip
         assert text in xml
     assert ">unknown<" not in xml
+    assert "<gml:beginPosition>2019-06-03</gml:beginPosition>" in xml  # GDAL's template has none
     found = hyo2_python()
     if found is None:
         pytest.skip("hyo2.bag is not installed (see .ci/run)")
     py, env = found
     script = (
         "import sys; from hyo2.bag.bag import BAGFile; b = BAGFile(sys.argv[1]); "
-        "ok = b.validate_metadata(); print(b.validation_info()); sys.exit(0 if ok else 1)"
+        "ok = b.validate_metadata(); print(b.validation_info()); b.populate_metadata(); "
+        "print('survey', b.meta.survey_start_date, b.meta.survey_end_date); "
+        "ok = ok and not b.depth_has_uncertainty() and not b.uncertainty_has_depth(); "
+        "ok = ok and b.has_tracking_list() and not b.uncertainty_greater_than(100.0); "
+        "sys.exit(0 if ok else 1)"
     )
     r = subprocess.run(
         [py, "-c", script, str(out)], check=False, capture_output=True, text=True, env=env
     )
     assert r.returncode == 0, r.stdout + r.stderr
+    assert "survey 2019-06-03T00:00:00Z 2019-07-21T00:00:00Z" in r.stdout, r.stdout
+
+
+def test_netcdf_with_metadata_passes_the_cf_checker_and_says_who_and_when(sample):
+    pytest.importorskip("compliance_checker")
+    meta = sample / "meta_nc.toml"
+    meta.write_text(METADATA)
+    out = grid_sample(sample, "dem_meta.nc", "--metadata", str(meta))
+    with rasterio.open(f'NETCDF:"{out}":z') as src:
+        tags = src.tags()
+    # Before: institution "not given" whatever --metadata said; no licence, no dates.
+    assert tags["NC_GLOBAL#institution"] == "Test Hydrographic Office"
+    assert tags["NC_GLOBAL#license"] == "CC-BY-4.0"
+    assert tags["NC_GLOBAL#creator_name"] == "A. Surveyor"
+    assert (tags["NC_GLOBAL#time_coverage_start"], tags["NC_GLOBAL#time_coverage_end"]) == (
+        "2019-06-03", "2019-07-21")  # fmt: skip
+    assert tags["NC_GLOBAL#source_surveys"] == "H12345, US4MD81M"
+    checker = shutil.which("compliance-checker") or str(
+        Path(sys.executable).with_name("compliance-checker")
+    )
+    r = subprocess.run([checker, "--test", "cf:1.8", "--criteria", "strict", str(out)],
+                       check=False, capture_output=True, text=True)  # fmt: skip
+    assert r.returncode == 0 and "All tests passed!" in r.stdout, r.stdout[-3000:]
 
 
 def test_s102_layout(sample):

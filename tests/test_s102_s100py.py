@@ -154,7 +154,8 @@ def test_our_s102_has_the_layout_s100py_writes_and_s100py_reads_it(tmp_path):
 def test_the_discovery_metadata_is_beside_the_file_named_per_s100(tmp_path):
     ours = tmp_path / "102US00COVE.h5"
     meta = ProductMetadata(organisation="Example Office", licence="CC-BY-4.0",
-                           survey_ids=("H13000",), geographic_identifier="Test Cove")  # fmt: skip
+                           survey_ids=("H13000",), geographic_identifier="Test Cove",
+                           survey_start="2019-06-03", survey_end="2019-07-21")  # fmt: skip
     write_s102(_grid(), ours, metadata=meta)
     md = discovery_path(ours)
     assert md.name == "MD_102US00COVE.XML" and md.exists()
@@ -171,3 +172,7 @@ def test_the_discovery_metadata_is_beside_the_file_named_per_s100(tmp_path):
         assert wanted in text, wanted
     west = float(root.find(".//gex:westBoundLongitude/gco:Decimal", ns).text)
     assert -76.6 < west < -76.4
+    ns["gml"] = "http://www.opengis.net/gml/3.2"
+    period = root.find(".//gex:EX_Extent/gex:temporalElement//gml:TimePeriod", ns)
+    assert period is not None
+    assert [e.text for e in period] == ["2019-06-03", "2019-07-21"]

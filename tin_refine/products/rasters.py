@@ -143,7 +143,7 @@ def write_grid(
     """Write ``grid`` to ``path`` in ``format`` (default: by extension); returns the files
     written. Atomic, refuses to replace an existing file without ``overwrite`` and never
     writes over one of ``inputs``. ``metadata`` fills the BAG's and S-102's citation,
-    contact and licence."""
+    contact and licence and the netCDF's institution, creator, licence and time coverage."""
     fmt = check_grid_outputs(path, format, inputs, overwrite)
     writer = {
         "tif": write_geotiff,
@@ -152,7 +152,7 @@ def write_grid(
         "s102": write_s102,
         "nc": write_netcdf,
     }[fmt]
-    if fmt in ("bag", "s102"):
+    if fmt in ("bag", "s102", "nc"):
         writer(grid, path, overwrite=overwrite, metadata=metadata)
     else:
         writer(grid, path, overwrite=overwrite)
@@ -361,12 +361,37 @@ def write_bag(
         + "; not for navigation unless the producing office states otherwise",
         "VAR_XML_IDENTIFICATION_CITATION": _bag_citation(grid, meta),
     }
-    with (
-        atomic_path(Path(path), overwrite=overwrite) as tmp,
-        rasterio.open(tmp, "w", **profile) as dst,
-    ):
-        dst.write(elevation, 1)
-        dst.write(uncertainty, 2)
+    with atomic_path(Path(path), overwrite=overwrite) as tmp:
+        with rasterio.open(tmp, "w", **profile) as dst:
+            dst.write(elevation, 1)
+            dst.write(uncertainty, 2)
+        if meta.survey_period():
+            _bag_add_survey_period(tmp, Path(path), *meta.survey_period())
+
+
+def _bag_add_survey_period(tmp: Path, target: Path, start: str, end: str) -> None:
+    """The survey dates as the identification's temporal extent (where hyo2.bag and
+    BAG readers look for them): GDAL's BAG template has no place for them, so they go
+    into the metadata GDAL wrote."""
+    import h5py
+
+    period = (
+        "<gmd:temporalElement><gmd:EX_TemporalExtent><gmd:extent>"
+        f'<gml:TimePeriod gml:id="survey_period"><gml:beginPosition>{_xml(start)}'
+        f"</gml:beginPosition><gml:endPosition>{_xml(end)}</gml:endPosition></gml:TimePeriod>"
+        "</gmd:extent></gmd:EX_TemporalExtent></gmd:temporalElement>"
+    )
+    with h5py.File(tmp, "r+") as f:
+        dataset = f["BAG_root/metadata"]
+        xml = bytes(dataset[()]).decode("utf-8")
+        anchor = "</gmd:geographicElement>"
+        if xml.count(anchor) != 1:
+            raise OutputError(f"{target}: GDAL's BAG metadata has no single extent to date")
+        data = np.frombuffer(xml.replace(anchor, anchor + period).encode("utf-8"), np.uint8)
+        dataset.resize(data.shape)
+        # Raw bytes in the file's own type: h5py's conversion to GDAL's 1-byte
+        # null-terminated strings would write every character as empty.
+        dataset.id.write(h5py.h5s.ALL, h5py.h5s.ALL, data, mtype=dataset.id.get_type())
 
 
 # ---------------------------------------------------------------------------- S-102
@@ -800,14 +825,36 @@ def _nc_band(values: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(values[::-1], dtype=">f4")  # rows south to north
 
 
-def _nc_grid(grid: Grid, bands: list[tuple[str, np.ndarray, dict]], path: Path, title: str) -> None:
+def _nc_who(meta: ProductMetadata) -> dict:
+    """Who made it and on what terms, as CF and ACDD name them."""
+    attrs: dict = {"institution": meta.organisation or "not given (tin-refine --metadata)"}
+    if meta.individual:
+        attrs["creator_name"] = meta.individual
+    if meta.email:
+        attrs["creator_email"] = meta.email
+    if meta.licence:
+        attrs["license"] = meta.licence
+    if meta.survey_ids:
+        attrs["source_surveys"] = ", ".join(meta.survey_ids)
+    if meta.survey_period():
+        attrs["time_coverage_start"], attrs["time_coverage_end"] = meta.survey_period()
+    return attrs
+
+
+def _nc_grid(
+    grid: Grid, bands: list[tuple[str, np.ndarray, dict]], path: Path, title: str,
+    meta: ProductMetadata,
+) -> None:  # fmt: skip
     """A CF-1.8 netCDF of ``bands`` (name, (ny, nx) array, attributes), the first read by
     GMT."""
     x, y = grid.cell_centres()
     gattrs = {
         "Conventions": "CF-1.8",
-        "title": f"{title} gridded from a TIN by {_generator()}",
-        "institution": "not given",
+        "title": (
+            f"{meta.title} ({title})" if meta.title
+            else f"{title} gridded from a TIN by {_generator()}"
+        ),
+        **_nc_who(meta),
         "source": "conforming Delaunay TIN, linear interpolation at cell centres",
         "history": f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%dT%H:%M:%SZ} {_generator()}",
         "references": "tin-refine README, section The DEM's uncertainty",
@@ -845,7 +892,13 @@ def _nc_flag(grid: Grid) -> np.ndarray:
     return grid.flag.astype(np.int8)  # 0 where nodata: the fill value
 
 
-def write_netcdf(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
+def write_netcdf(
+    grid: Grid,
+    path: str | os.PathLike[str],
+    *,
+    overwrite: bool = False,
+    metadata: ProductMetadata | None = None,
+) -> None:
     """CF-1.8 netCDF of the elevation, its uncertainty bands and flag, and
     ``<stem>_std.nc`` of the 1-σ standard deviation (see the module notes). Both are
     renamed into place only when both are written."""
@@ -898,5 +951,6 @@ def write_netcdf(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = 
         atomic_path(std_path(path), overwrite=overwrite) as tmp_std,
         atomic_path(path, overwrite=overwrite) as tmp,
     ):
-        _nc_grid(grid, [z, uncertainty, interp, flag], tmp, "elevation")
-        _nc_grid(grid, [std], tmp_std, "standard deviation")
+        meta = metadata or ProductMetadata()
+        _nc_grid(grid, [z, uncertainty, interp, flag], tmp, "elevation", meta)
+        _nc_grid(grid, [std], tmp_std, "standard deviation", meta)

@@ -5,7 +5,8 @@ S-100 (Part 4a and the S-100 4.0 exchange set rules) keeps a dataset's discovery
 metadata in an ISO 19115 file named ``MD_`` + the dataset's file name without its
 extension + ``.XML``. It holds what a chart office's checker looks for: file identifier,
 title, dates, producer and contact, the abstract with the uncertainty model (S-102 has
-no place for the interpolation part), the geographic bounding box, the horizontal CRS
+no place for the interpolation part), the geographic bounding box and the survey period
+(``survey_start``/``survey_end`` of ``--metadata``), the horizontal CRS
 (EPSG code), the vertical datum, the legal constraints, the source surveys and the
 processing step.
 
@@ -27,6 +28,7 @@ NAMESPACES = {
     "cit": "http://standards.iso.org/iso/19115/-3/cit/2.0",
     "gco": "http://standards.iso.org/iso/19115/-3/gco/1.0",
     "gex": "http://standards.iso.org/iso/19115/-3/gex/1.0",
+    "gml": "http://www.opengis.net/gml/3.2",
     "lan": "http://standards.iso.org/iso/19115/-3/lan/1.0",
     "mcc": "http://standards.iso.org/iso/19115/-3/mcc/1.0",
     "mco": "http://standards.iso.org/iso/19115/-3/mco/1.0",
@@ -94,13 +96,23 @@ def discovery_xml(
     if bounds is not None:
         west, south, east, north = bounds
         extent = (
-            "<mri:extent><gex:EX_Extent><gex:geographicElement><gex:EX_GeographicBoundingBox>"
+            "<gex:geographicElement><gex:EX_GeographicBoundingBox>"
             f"<gex:westBoundLongitude><gco:Decimal>{west:.7f}</gco:Decimal></gex:westBoundLongitude>"
             f"<gex:eastBoundLongitude><gco:Decimal>{east:.7f}</gco:Decimal></gex:eastBoundLongitude>"
             f"<gex:southBoundLatitude><gco:Decimal>{south:.7f}</gco:Decimal></gex:southBoundLatitude>"
             f"<gex:northBoundLatitude><gco:Decimal>{north:.7f}</gco:Decimal></gex:northBoundLatitude>"
-            "</gex:EX_GeographicBoundingBox></gex:geographicElement></gex:EX_Extent></mri:extent>"
+            "</gex:EX_GeographicBoundingBox></gex:geographicElement>"
         )  # fmt: skip
+    period = meta.survey_period()
+    if period is not None:
+        extent += (
+            "<gex:temporalElement><gex:EX_TemporalExtent><gex:extent>"
+            f'<gml:TimePeriod gml:id="survey_period"><gml:beginPosition>{escape(period[0])}'
+            f"</gml:beginPosition><gml:endPosition>{escape(period[1])}</gml:endPosition>"
+            "</gml:TimePeriod></gex:extent></gex:EX_TemporalExtent></gex:temporalElement>"
+        )
+    if extent:
+        extent = f"<mri:extent><gex:EX_Extent>{extent}</gex:EX_Extent></mri:extent>"
     licence = (f"licence: {meta.licence}" if meta.licence else "licence not given "
                "(tin-refine --metadata)") + "; not for navigation unless the producing office states otherwise"  # fmt: skip
     ids = "".join(
