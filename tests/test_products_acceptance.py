@@ -1,7 +1,7 @@
 """What a chart office's acceptance checker runs on the products of the bundled sample
 (issue 16): one count of Steiner points everywhere, a bounded uncertainty, the real
-validators (IOOS compliance-checker CF-1.8, hyo2.bag, GDAL's COG validator from Debian's
-python3-gdal), the vertical axis of the BAG, its metadata, the calibration on a real BAG."""
+validators (IOOS compliance-checker CF-1.8, hyo2.bag, GDAL's COG and GeoPackage validators
+from Debian's python3-gdal), the vertical axis of the BAG, its metadata, the calibration on a real BAG."""
 
 from __future__ import annotations
 
@@ -115,6 +115,32 @@ def test_geotiff_is_a_valid_cog_with_a_vertical_crs(sample):
         [str(SYS_PY), "-m", validator, str(out)], check=False, capture_output=True, text=True
     )
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def _debian_validator(module: str) -> None:
+    """Skips unless Debian's python3-gdal has GDAL's validator ``module``."""
+    if (
+        not SYS_PY.exists()
+        or subprocess.run([str(SYS_PY), "-c", f"import {module}"], check=False,
+                          capture_output=True).returncode
+    ):  # fmt: skip
+        pytest.skip(f"GDAL's {module} (Debian's python3-gdal) is not installed")
+
+
+def test_tin_and_contour_geopackages_pass_gdals_validator(sample):
+    """The TIN's compound CRS (COMPD_CS in gpkg_spatial_ref_sys) and the contours, with
+    GDAL's extra checks and its warnings taken as errors."""
+    contours = sample / "contours.gpkg"
+    assert main(["contours", str(sample / "tin.gpkg"), "-o", str(contours), "--interval", "5",
+                 "-q", "--overwrite"]) == 0  # fmt: skip
+    validator = "osgeo_utils.samples.validate_gpkg"
+    _debian_validator(validator)
+    for path in (sample / "tin.gpkg", contours):
+        r = subprocess.run(
+            [str(SYS_PY), "-m", validator, "--extra", "--warning-as-error", str(path)],
+            check=False, capture_output=True, text=True,
+        )  # fmt: skip
+        assert r.returncode == 0, f"{path.name}: {r.stdout}{r.stderr}"
 
 
 def test_netcdf_passes_the_cf_checker(sample):
