@@ -101,3 +101,15 @@ def test_a_bluetopo_tile_keeps_its_vertical_datum():
     points = read_points(F00788 / "BlueTopo_BC25M26L_20221102b.tiff")
     assert points.crs == "EPSG:26915" and points.vertical_datum == "navd88"
     assert points.uncertainty is not None and np.isfinite(points.uncertainty).all()
+
+
+def test_an_unnamed_crs_gets_its_epsg_code_only_when_it_is_that_crs():
+    """A BAG's WKT names its UTM CRS "unnamed" (NAVO JD211): it was kept as WKT."""
+    import pyproj
+
+    from tin_refine.io.layers import crs_string
+
+    unnamed = pyproj.CRS.from_epsg(32602).to_wkt().replace("WGS 84 / UTM zone 2N", "unnamed")
+    assert crs_string(unnamed) == "EPSG:32602"
+    shifted = unnamed.replace("-171", "-170")  # another central meridian: no EPSG code
+    assert crs_string(shifted).startswith('PROJCRS["unnamed"')

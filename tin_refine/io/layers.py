@@ -127,6 +127,13 @@ def crs_string(crs: Any) -> str | None:
     authority = parsed.to_authority(min_confidence=90)
     if authority is not None:
         return f"{authority[0]}:{authority[1]}"
+    # A CRS named "unnamed" (a BAG's WKT, say) matches its EPSG code at a lower
+    # confidence; the code is taken only when the two are the same CRS but for names.
+    authority = parsed.to_authority(min_confidence=50)
+    if authority is not None:
+        candidate = pyproj.CRS.from_authority(*authority)
+        if candidate.equals(parsed, ignore_axis_order=False):
+            return f"{authority[0]}:{authority[1]}"
     return parsed.to_wkt()
 
 
