@@ -234,6 +234,21 @@ def test_bag_has_a_height_axis_metadata_and_passes_hyo2_bag(sample):
     assert "survey 2019-06-03T00:00:00Z 2019-07-21T00:00:00Z" in r.stdout, r.stdout
 
 
+def test_geotiff_with_metadata_says_who_on_what_terms_and_when(sample):
+    meta = sample / "meta_tif.toml"
+    meta.write_text(METADATA)
+    out = grid_sample(sample, "dem_meta.tif", "--metadata", str(meta))
+    with rasterio.open(out) as src:
+        tags = src.tags()
+        assert src.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
+    # Before: --metadata went to BAG and S-102 only.
+    assert tags["TIFFTAG_IMAGEDESCRIPTION"] == "Cove Point test grid"
+    assert tags["TIFFTAG_ARTIST"] == "A. Surveyor, Test Hydrographic Office"
+    assert tags["TIFFTAG_COPYRIGHT"] == "CC-BY-4.0"
+    assert (tags["SURVEY_IDS"], tags["SURVEY_START"], tags["SURVEY_END"]) == (
+        "H12345, US4MD81M", "2019-06-03", "2019-07-21")  # fmt: skip
+
+
 def test_netcdf_with_metadata_passes_the_cf_checker_and_says_who_and_when(sample):
     pytest.importorskip("compliance_checker")
     meta = sample / "meta_nc.toml"

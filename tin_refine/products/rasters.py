@@ -143,7 +143,8 @@ def write_grid(
     """Write ``grid`` to ``path`` in ``format`` (default: by extension); returns the files
     written. Atomic, refuses to replace an existing file without ``overwrite`` and never
     writes over one of ``inputs``. ``metadata`` fills the BAG's and S-102's citation,
-    contact and licence and the netCDF's institution, creator, licence and time coverage."""
+    contact and licence, the netCDF's institution, creator, licence and time coverage and
+    the GeoTIFF's description, artist and copyright tags."""
     fmt = check_grid_outputs(path, format, inputs, overwrite)
     writer = {
         "tif": write_geotiff,
@@ -152,10 +153,7 @@ def write_grid(
         "s102": write_s102,
         "nc": write_netcdf,
     }[fmt]
-    if fmt in ("bag", "s102", "nc"):
-        writer(grid, path, overwrite=overwrite, metadata=metadata)
-    else:
-        writer(grid, path, overwrite=overwrite)
+    writer(grid, path, overwrite=overwrite, metadata=metadata)
     return output_paths(path, fmt)
 
 
@@ -215,7 +213,27 @@ def _flag_as_float(grid: Grid) -> np.ndarray:
     return out
 
 
-def _write_tiff(grid: Grid, path: Path, driver: str, options: dict[str, str]) -> None:
+def metadata_tags(meta: ProductMetadata) -> dict[str, str]:
+    """``--metadata`` as GeoTIFF tags: TIFF's own description, artist and copyright, and
+    the source surveys and their period; only what is given."""
+    tags = {}
+    if meta.title:
+        tags["TIFFTAG_IMAGEDESCRIPTION"] = meta.title
+    who = ", ".join(v for v in (meta.individual, meta.organisation) if v)
+    if who:
+        tags["TIFFTAG_ARTIST"] = who
+    if meta.licence:
+        tags["TIFFTAG_COPYRIGHT"] = meta.licence
+    if meta.survey_ids:
+        tags["SURVEY_IDS"] = ", ".join(meta.survey_ids)
+    if meta.survey_period():
+        tags["SURVEY_START"], tags["SURVEY_END"] = meta.survey_period()
+    return tags
+
+
+def _write_tiff(
+    grid: Grid, path: Path, driver: str, options: dict[str, str], meta: ProductMetadata | None
+) -> None:
     import rasterio
     from rasterio.transform import Affine
 
@@ -235,13 +253,20 @@ def _write_tiff(grid: Grid, path: Path, driver: str, options: dict[str, str]) ->
         dst.write(grid.uncertainty, 2)
         dst.write(_flag_as_float(grid), 3)
         dst.write(_interpolation(grid), 4)
-        dst.update_tags(AREA_OR_POINT="Area", **sign_tags(grid))
+        dst.update_tags(AREA_OR_POINT="Area", **sign_tags(grid),
+                        **metadata_tags(meta or ProductMetadata()))  # fmt: skip
         for band, name in enumerate(BAND_NAMES, start=1):
             dst.set_band_description(band, name)
         dst.units = ("metre", "metre", "", "metre")
 
 
-def write_geotiff(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
+def write_geotiff(
+    grid: Grid,
+    path: str | os.PathLike[str],
+    *,
+    overwrite: bool = False,
+    metadata: ProductMetadata | None = None,
+) -> None:
     """Tiled, DEFLATE-compressed GeoTIFF (see the module notes)."""
     options = {
         "tiled": True,
@@ -252,10 +277,16 @@ def write_geotiff(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool =
         "BIGTIFF": "IF_SAFER",
     }
     with atomic_path(Path(path), overwrite=overwrite) as tmp:
-        _write_tiff(grid, tmp, "GTiff", options)
+        _write_tiff(grid, tmp, "GTiff", options, metadata)
 
 
-def write_cog(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
+def write_cog(
+    grid: Grid,
+    path: str | os.PathLike[str],
+    *,
+    overwrite: bool = False,
+    metadata: ProductMetadata | None = None,
+) -> None:
     """Cloud-Optimized GeoTIFF through GDAL's COG driver; overviews by nearest neighbour
     (never a value no cell had, and flags stay flags)."""
     options = {
@@ -266,7 +297,7 @@ def write_cog(grid: Grid, path: str | os.PathLike[str], *, overwrite: bool = Fal
         "BIGTIFF": "IF_SAFER",
     }
     with atomic_path(Path(path), overwrite=overwrite) as tmp:
-        _write_tiff(grid, tmp, "COG", options)
+        _write_tiff(grid, tmp, "COG", options, metadata)
 
 
 # ---------------------------------------------------------------------------- BAG
