@@ -71,6 +71,14 @@ def test_a_depth_band_is_negated_and_a_band_without_a_sign_is_refused(tmp_path):
     assert read_points(unknown, z_positive="up").z[0] == elevation[0, 0]
 
 
+def test_a_file_that_is_no_raster_is_one_line_naming_it(tmp_path):
+    bad = tmp_path / "notes.tif"
+    bad.write_text("not a raster\n")
+    with pytest.raises(SurveyError, match=r"notes\.tif: cannot open as a raster") as caught:
+        read_points(bad)
+    assert "\n" not in str(caught.value)
+
+
 def test_a_bag_standard_deviation_is_scaled_to_95_percent():
     code = ('<bag:verticalUncertaintyType><bag:BAG_VertUncertCode codeList="x#BAG_VertUncertCode"'
             ' codeListValue="rawStdDev">rawStdDev</bag:BAG_VertUncertCode></bag:verticalUncertaintyType>')  # fmt: skip

@@ -62,7 +62,7 @@ def read_raster_points(
     try:
         src = rasterio.open(path)
     except rasterio.errors.RasterioError as exc:
-        raise SurveyError(f"{path}: cannot open as a raster: {_one_line(exc)}") from None
+        raise SurveyError(f"{path}: cannot open as a raster: {layers._one_line(exc)}") from None
     with src:
         t = src.transform
         if t.b != 0 or t.d != 0:
@@ -153,7 +153,3 @@ def _crs_and_datum(crs) -> tuple[str | None, str | None]:
     if parsed.is_bound:  # a BAG's WKT may carry TOWGS84: the CRS is its source
         parsed = parsed.source_crs
     return layers.crs_string(parsed.to_wkt()), datum
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
