@@ -864,7 +864,7 @@ def test_triangle_attributes_are_the_gpkg_writers():
 # --- TIN to DEM and Contours / depth areas, on the TIN the plugin built ----------------------
 
 GRID_CELL = 5.0
-DEM_BANDS = ("elevation", "uncertainty", "flag")
+DEM_BANDS = ("elevation", "uncertainty", "flag", "interpolation_uncertainty")  # as the CLI
 
 
 def gpkg_table(path: Path, table: str) -> str:
@@ -912,6 +912,9 @@ def read_dem(path: Path) -> dict:
         "size": (ds.RasterXSize, ds.RasterYSize),
         "geotransform": ds.GetGeoTransform(),
         "epsg": ds.GetSpatialRef().GetAuthorityCode(None) if ds.GetSpatialRef() else None,
+        "wkt": ds.GetSpatialRef().ExportToWkt(["FORMAT=WKT2_2019"]) if ds.GetSpatialRef() else None,
+        "layout": ds.GetMetadataItem("LAYOUT", "IMAGE_STRUCTURE"),
+        "overviews": [b.GetOverviewCount() for b in bands],
         "metadata": ds.GetMetadata(),
         "structure": ds.GetMetadata("IMAGE_STRUCTURE"),
         "nodata": [b.GetNoDataValue() for b in bands],
@@ -965,25 +968,27 @@ def test_tin_to_dem_geotiff(harbour_tin):
     )
     assert results["OUTPUT_DEM"] == str(path)
     dem = read_dem(path)
-    assert dem["count"] == 3 and dem["types"] == ["Float32"] * 3
+    assert dem["count"] == 4 and dem["types"] == ["Float32"] * 4
     assert dem["epsg"] == "32618"
     x0, cell, _, y_top, _, neg = dem["geotransform"]
     assert (cell, neg) == (GRID_CELL, -GRID_CELL)
     assert x0 % GRID_CELL == 0 and y_top % GRID_CELL == 0  # the TIN's extent, snapped
     assert dem["size"] == (results["NX"], results["NY"])
     assert all(np.isnan(v) for v in dem["nodata"])
-    assert dem["names"] == list(DEM_BANDS) and dem["units"] == ["metre", "metre", ""]
-    assert dem["blocks"] == [[256, 256]] * 3
+    assert dem["names"] == list(DEM_BANDS) and dem["units"] == ["metre", "metre", "", "metre"]
+    assert dem["blocks"] == [[512, 512]] * 4 and dem["layout"] == "COG"
     assert dem["structure"]["COMPRESSION"] == "DEFLATE"
     meta = dem["metadata"]
     assert meta["Z_POSITIVE"] == "up" and meta["VERTICAL_UNITS"] == "metre"
     assert meta["AREA_OR_POINT"] == "Area" and "VERTICAL_DATUM" in meta
     assert "S-44 order 1a" in meta["UNCERTAINTY"]
-    elevation, uncertainty, flag = dem["arrays"]
+    elevation, uncertainty, flag, interpolation = dem["arrays"]
     valid = ~np.isnan(elevation)
     assert valid.sum() == results["VALID_CELLS"] > 0
-    assert (np.isnan(uncertainty) == ~valid).all() and (np.isnan(flag) == ~valid).all()
-    assert set(np.unique(flag[valid])) == {1.0, 2.0}
+    assessed = valid & (flag != 3)
+    assert (np.isnan(uncertainty) == ~assessed).all() and (np.isnan(flag) == ~valid).all()
+    assert (np.isnan(interpolation) == ~assessed).all()
+    assert set(np.unique(flag[valid])) <= {1.0, 2.0, 3.0}
     assert (flag == 1).sum() == results["MEASURED_ADJACENT_CELLS"]
     assert -12.5 < np.nanmin(elevation) and np.nanmax(elevation) <= 0.0  # the harbour's water
     # the build's own DEM (OUTPUT_DEM + CELL_SIZE of tin_refine:buildtin) is this one
@@ -1012,8 +1017,9 @@ def test_tin_to_dem_equals_cli_grid(harbour_tin, tmp_path):
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     ours, cli = read_dem(mine), read_dem(theirs)
-    for key in ("count", "size", "geotransform", "epsg", "metadata", "nodata", "types", "blocks",
-                "names", "units"):  # fmt: skip
+    assert ours["layout"] == "COG"
+    for key in ("count", "size", "geotransform", "epsg", "wkt", "metadata", "nodata", "types",
+                "blocks", "names", "units", "overviews"):  # fmt: skip
         if key == "nodata":
             assert all(np.isnan(ours[key])) and all(np.isnan(cli[key]))
         else:
@@ -1046,13 +1052,16 @@ def test_tin_to_dem_without_vertices_extent_and_template(harbour_tin, tmp_path):
         {**tin_inputs(tin, vertices=False), "CELL_SIZE": GRID_CELL, "OUTPUT_DEM": str(bare)},
         feedback=feedback,
     )
-    assert any("no vertex counts as a sounding" in i for i in feedback.infos)
+    assert any("no vertex is known as a sounding" in i for i in feedback.infos)
     dem = read_dem(bare)
-    # the surface is the same; without sources no cell is measured-adjacent
+    # the surface is the same; without sources no cell is measured-adjacent, and every
+    # vertex stands for a sounding: uncertainty wherever the flag is 2, none where 3
     np.testing.assert_array_equal(dem["arrays"][0], full["arrays"][0])
     flag = dem["arrays"][2]
-    assert set(np.unique(flag[~np.isnan(flag)])) == {2.0}
-    np.testing.assert_array_equal(np.isnan(dem["arrays"][1]), np.isnan(full["arrays"][1]))
+    assert 2.0 in set(np.unique(flag[~np.isnan(flag)])) <= {2.0, 3.0}
+    assert np.isfinite(dem["arrays"][1][flag == 2]).all()
+    assert np.isnan(dem["arrays"][1][flag == 3]).all()
+    assert np.array_equal(np.isnan(dem["arrays"][0]), np.isnan(flag))
 
     # an extent: the grid starts at its corner, the cells are the full grid's
     x0, _, _, y_top, _, _ = full["geotransform"]

@@ -1,43 +1,53 @@
-"""A gridded surface (DEM) of a TIN, written as GeoTIFF through QGIS's own GDAL.
+"""A gridded surface (DEM) of a TIN, written as a Cloud-Optimized GeoTIFF through QGIS's
+own GDAL.
 
 Gridding is the core's ``tin_refine.products.grid.grid_surface`` (numpy and the engine's
 ``grid_tin``; its only rasterio use, reading a template, is not called here: a template's
 geometry is read with QGIS's GDAL instead). The file is what the command line's
 ``tin-refine grid`` writes for ``.tif`` (``tin_refine/products/rasters.py``, there with
-rasterio): three float32 bands ``elevation`` (metres, positive up), ``uncertainty``
-(metres, 95 %) and ``flag`` (1 measured-adjacent, 2 interpolated), NaN nodata in every
-band, tiled 256 x 256, DEFLATE with the floating-point predictor, ``AREA_OR_POINT=Area``
-and the same dataset tags (``Z_POSITIVE``, ``VERTICAL_DATUM``, ``VERTICAL_UNITS``, the
-uncertainty model, the flag values; ``rasters.sign_tags``, imported: that module pulls in
-rasterio, h5py and pyproj only inside its writers). Written to a temporary file beside the
-target and renamed into place, so a failure leaves nothing behind.
+rasterio): a COG (512 x 512 tiles, DEFLATE with the predictor, nearest-neighbour
+overviews) of four float32 bands ``elevation`` (metres, positive up), ``uncertainty``
+(metres, 95 %), ``flag`` (1 measured-adjacent, 2 interpolated, 3 extrapolated) and
+``interpolation_uncertainty`` (metres, 95 %), NaN nodata in every band,
+``AREA_OR_POINT=Area`` and the same dataset tags (``Z_POSITIVE``, ``VERTICAL_DATUM``,
+``VERTICAL_UNITS``, the uncertainty model, the flag values; ``rasters.sign_tags``,
+imported: that module pulls in rasterio, h5py and pyproj only inside its writers).
+Written under the command line's output rule (``tin_refine.io.atomic``), so a failure
+leaves nothing behind. One difference: the command line's CRS is compound (the height CRS
+of the vertical datum, through pyproj, which is not imported inside QGIS); here the datum
+is the ``VERTICAL_DATUM`` tag.
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from tin_refine.errors import InputError, OutputError
-from tin_refine.products.grid import FLAG_MEASURED, FLAG_NODATA, Grid, UncertaintyModel
+from tin_refine.products.grid import (
+    FLAG_EXTRAPOLATED,
+    FLAG_MEASURED,
+    FLAG_NODATA,
+    Grid,
+    UncertaintyModel,
+)
+from tin_refine.products.rasters import BAND_NAMES as GEOTIFF_BANDS
 
-#: GeoTIFF creation options of the command line's writer (``rasters.write_geotiff``).
-GTIFF_OPTIONS = (
-    "TILED=YES",
-    "BLOCKXSIZE=256",
-    "BLOCKYSIZE=256",
+#: Creation options of the command line's Cloud-Optimized GeoTIFF (``rasters.write_cog``,
+#: what ``tin-refine grid`` writes for ``.tif``).
+COG_OPTIONS = (
     "COMPRESS=DEFLATE",
-    "PREDICTOR=3",
+    "PREDICTOR=YES",
+    "BLOCKSIZE=512",
+    "OVERVIEW_RESAMPLING=NEAREST",
     "BIGTIFF=IF_SAFER",
 )
-BAND_NAMES = ("elevation", "uncertainty", "flag")
-BAND_UNITS = ("metre", "metre", "")
+# The command line's GeoTIFF bands, in its order.
+BAND_NAMES = GEOTIFF_BANDS
+BAND_UNITS = ("metre", "metre", "", "metre")
 EXTENSIONS = (".tif", ".tiff")
 
 
@@ -126,6 +136,7 @@ def grid(
         elevation=np.ascontiguousarray(out.elevation[:ny, :nx]),
         uncertainty=np.ascontiguousarray(out.uncertainty[:ny, :nx]),
         flag=np.ascontiguousarray(out.flag[:ny, :nx]),
+        interpolation_uncertainty=np.ascontiguousarray(out.interpolation_uncertainty[:ny, :nx]),
         triangle=None if out.triangle is None else np.ascontiguousarray(out.triangle[:ny, :nx]),
     )
 
@@ -133,7 +144,7 @@ def grid(
 def summary(g: Grid) -> dict:
     """The command line's grid figures (``cli/grid.grid_and_write``)."""
     valid = g.valid
-    elevation, uncertainty = g.elevation[valid], g.uncertainty[valid]
+    elevation, uncertainty = g.elevation[valid], g.uncertainty[g.assessed]
 
     def span(a: np.ndarray):
         return [float(a.min()), float(a.max())] if a.size else None
@@ -148,15 +159,17 @@ def summary(g: Grid) -> dict:
         "cells": g.nx * g.ny,
         "valid_cells": int(valid.sum()),
         "measured_adjacent_cells": int((g.flag == FLAG_MEASURED).sum()),
+        "extrapolated_cells": int((g.flag == FLAG_EXTRAPOLATED).sum()),
         "elevation_range": span(elevation),
         "uncertainty_range": span(uncertainty),
-        "uncertainty_model": g.model.describe(),
+        "uncertainty_model": g.describe_uncertainty(),
     }
 
 
 def write_geotiff(g: Grid, path: str, crs_wkt: str | None = None) -> None:
-    """The GeoTIFF of ``g`` at ``path`` (replaced if it exists), atomically. ``crs_wkt``:
-    the CRS as WKT (default: ``g.crs`` as GDAL reads it)."""
+    """The Cloud-Optimized GeoTIFF of ``g`` at ``path`` (replaced if it exists) under the
+    command line's output rule (``tin_refine.io.atomic``: a temporary beside the target,
+    read back, renamed). ``crs_wkt``: the CRS as WKT (default: ``g.crs``)."""
     from tin_refine.products.rasters import sign_tags
 
     tags = {"AREA_OR_POINT": "Area", **sign_tags(g)}
@@ -171,38 +184,46 @@ def write_bands(
     crs_wkt: str | None = None,
     band_tags: list[dict[str, str]] | None = None,
 ) -> None:
-    """float32 ``bands`` ``(name, unit, array)`` on the grid of ``g`` as a GeoTIFF at
-    ``path`` (replaced if it exists), atomically, with the DEM's creation options;
-    ``band_tags``: metadata items of each band."""
+    """float32 ``bands`` ``(name, unit, array)`` on the grid of ``g`` as a Cloud-Optimized
+    GeoTIFF at ``path`` (replaced if it exists), atomically, with the DEM's creation
+    options; ``band_tags``: metadata items of each band."""
     _atomic(path, lambda tmp: _write_bands(g, tmp, bands, tags, crs_wkt, band_tags))
 
 
 def _atomic(path: str, write) -> None:
-    """``write(tmp)`` a file beside ``path``, then rename it onto ``path``; on any error
-    nothing is left."""
+    """``write(tmp)`` a file beside ``path`` under the command line's output rule; on any
+    error nothing is left."""
+    from tin_refine.io.atomic import atomic_path
+
     target = Path(path)
     check_destination(str(target))
-    fd, name = tempfile.mkstemp(
-        prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=target.parent
-    )
-    os.close(fd)
-    tmp = Path(name)
-    tmp.unlink()  # GDAL creates the file itself
-    try:
+    with atomic_path(target, overwrite=True) as tmp:
         write(tmp)
-        os.replace(tmp, target)
-    finally:
-        for leftover in (tmp, tmp.with_name(tmp.name + ".aux.xml")):
-            with contextlib.suppress(OSError):
-                leftover.unlink()
+
+
+def _crs_wkt(g: Grid, path: Path) -> str | None:
+    """The horizontal CRS as GDAL reads it. (The command line compounds it with the height
+    CRS of the vertical datum through pyproj, which is not imported inside QGIS: here the
+    datum is the ``VERTICAL_DATUM`` tag only.)"""
+    from osgeo import osr
+
+    if not g.crs:
+        return None
+    srs = osr.SpatialReference()
+    if srs.SetFromUserInput(g.crs) != 0:
+        raise OutputError(f"{path}: GDAL does not know the CRS {g.crs!r}")
+    return srs.ExportToWkt()
 
 
 def _write(g: Grid, path: Path, tags: dict[str, str], crs_wkt: str | None) -> None:
-    """The DEM's three bands."""
+    """The DEM's four bands."""
     flag = g.flag.astype(np.float32)
     flag[g.flag == FLAG_NODATA] = np.nan
-    bands = list(zip(BAND_NAMES, BAND_UNITS, (g.elevation, g.uncertainty, flag)))
-    _write_bands(g, path, bands, tags, crs_wkt)
+    interpolation = g.interpolation_uncertainty
+    if interpolation is None:
+        interpolation = np.full(g.shape, np.nan, dtype=np.float32)
+    data = (g.elevation, g.uncertainty, flag, interpolation)
+    _write_bands(g, path, list(zip(BAND_NAMES, BAND_UNITS, data)), tags, crs_wkt)
 
 
 def _write_bands(
@@ -213,41 +234,36 @@ def _write_bands(
     crs_wkt: str | None,
     band_tags: list[dict[str, str]] | None = None,
 ) -> None:
-    from osgeo import gdal, osr
+    """Bands into an in-memory dataset, then GDAL's COG driver copies it out (the COG
+    driver writes by copy only, as rasterio does for the command line)."""
+    from osgeo import gdal
 
-    ds = None
+    mem = out = None
     gdal.PushErrorHandler("CPLQuietErrorHandler")
     gdal.ErrorReset()
     try:
-        driver = gdal.GetDriverByName("GTiff")
-        ds = driver.Create(str(path), g.nx, g.ny, len(bands), gdal.GDT_Float32, list(GTIFF_OPTIONS))
-        if ds is None:
-            raise OutputError(f"{path}: GDAL cannot create it: {gdal.GetLastErrorMsg()}")
-        ds.SetGeoTransform(g.geotransform)
-        wkt = crs_wkt
-        if wkt is None and g.crs:
-            srs = osr.SpatialReference()
-            if srs.SetFromUserInput(g.crs) != 0:
-                raise OutputError(f"{path}: GDAL does not know the CRS {g.crs!r}")
-            wkt = srs.ExportToWkt()
+        mem = gdal.GetDriverByName("MEM").Create("", g.nx, g.ny, len(bands), gdal.GDT_Float32)
+        mem.SetGeoTransform(g.geotransform)
+        wkt = crs_wkt if crs_wkt is not None else _crs_wkt(g, path)
         if wkt:
-            ds.SetProjection(wkt)
+            mem.SetProjection(wkt)
         for key, value in tags.items():
-            ds.SetMetadataItem(key, value)
+            mem.SetMetadataItem(key, value)
         for k, (name, unit, data) in enumerate(bands, start=1):
-            band = ds.GetRasterBand(k)
+            band = mem.GetRasterBand(k)
             band.SetNoDataValue(float("nan"))
             band.SetDescription(name)
             if unit:
                 band.SetUnitType(unit)
             for key, value in (band_tags[k - 1] if band_tags else {}).items():
                 band.SetMetadataItem(key, value)
-            if band.WriteArray(np.ascontiguousarray(data, dtype=np.float32)) != 0:
-                raise OutputError(f"{path}: could not write band {k}: {gdal.GetLastErrorMsg()}")
-        ds.FlushCache()
-        ds = None  # close: GDAL writes the last tiles and the header now
+            band.WriteArray(np.ascontiguousarray(data, dtype=np.float32))
+        out = gdal.GetDriverByName("COG").CreateCopy(str(path), mem, 0, list(COG_OPTIONS))
+        if out is None:
+            raise OutputError(f"{path}: GDAL cannot write it: {gdal.GetLastErrorMsg()}")
+        out = None  # close: GDAL writes the last tiles and the header now
         if gdal.GetLastErrorType() >= gdal.CE_Failure:
             raise OutputError(f"{path}: GDAL failed writing it: {gdal.GetLastErrorMsg()}")
     finally:
-        ds = None
+        out = mem = None
         gdal.PopErrorHandler()

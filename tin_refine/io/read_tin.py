@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SurveyError
+from ..products.vertical import horizontal_crs
 from ..survey import LINE_KINDS, VERTEX_SOURCES, SurfaceTin
 
 # The WKB records the writer produces (ISO type codes, and GDAL's 2.5D flag).
@@ -195,6 +196,7 @@ def read_tin(path: str | os.PathLike[str]) -> SurfaceTin:
             edges = _match(xyz[:, :2], ends, "constraint edge", path).reshape(-1, 2)
             kinds = _codes(efields.get("kind"), LINE_KINDS, len(egeoms), "edge kind", path)
     datum = layer_meta.get("vertical_datum")
+    stated = vfields.get("uncertainty")
     return SurfaceTin(
         vertices=np.ascontiguousarray(xyz[:, :2]),
         z=np.ascontiguousarray(xyz[:, 2]),
@@ -202,8 +204,9 @@ def read_tin(path: str | os.PathLike[str]) -> SurfaceTin:
         triangles=triangles.astype(np.int64),
         constraint_edges=edges.astype(np.int64),
         constraint_kind=kinds,
-        crs=info.get("crs"),
+        crs=horizontal_crs(info.get("crs")),  # the vertical part is vertical_datum
         vertical_datum=None if datum in (None, "", "unknown") else datum,
+        uncertainty=None if stated is None else np.asarray(stated, dtype=np.float64),
     )
 
 

@@ -161,9 +161,18 @@ def _gpkg(path: Path) -> None:
     _vector(path)
 
 
-def _raster(path: Path) -> None:
-    """GDAL opens it and reads the last block of every band (written last)."""
-    import rasterio
+def _raster(path: Path | str) -> None:
+    """GDAL opens it and reads the last block of every band (written last): through the
+    binding the writer used, rasterio, or GDAL's own (inside QGIS, where rasterio, which
+    bundles another GDAL, must not even be tried)."""
+    if "rasterio" not in sys.modules and "osgeo.gdal" in sys.modules:
+        _raster_gdal(path)
+        return
+    try:
+        import rasterio
+    except ImportError:
+        _raster_gdal(path)
+        return
     from rasterio.windows import Window
 
     with rasterio.open(path) as src:
@@ -174,6 +183,23 @@ def _raster(path: Path) -> None:
         row = (src.height - 1) // bh * bh
         window = Window(col, row, min(bw, src.width - col), min(bh, src.height - row))
         src.read(window=window)
+
+
+def _raster_gdal(path: Path | str) -> None:
+    from osgeo import gdal
+
+    ds = gdal.OpenEx(str(path), gdal.OF_RASTER)
+    if ds is None:
+        raise Unreadable(gdal.GetLastErrorMsg() or "GDAL cannot open it")
+    if not (ds.RasterXSize and ds.RasterYSize and ds.RasterCount):
+        raise Unreadable("no cells")
+    for k in range(1, ds.RasterCount + 1):
+        band = ds.GetRasterBand(k)
+        bw, bh = band.GetBlockSize()
+        col = (ds.RasterXSize - 1) // bw * bw
+        row = (ds.RasterYSize - 1) // bh * bh
+        if band.ReadRaster(col, row, min(bw, ds.RasterXSize - col), min(bh, ds.RasterYSize - row)) is None:
+            raise Unreadable(gdal.GetLastErrorMsg() or f"band {k} does not read")
 
 
 def _hdf5(path: Path) -> None:
@@ -198,10 +224,14 @@ def _netcdf(path: Path) -> None:
     if not (head[:4] in (b"CDF\x01", b"CDF\x02") or head.startswith(_HDF5_MAGIC)):
         raise Unreadable("not a netCDF file")
     try:
-        import rasterio  # noqa: F401
+        import rasterio
     except ImportError:
         return
-    _raster(path)
+    # A file of several grid variables opens as subdatasets, one per variable.
+    with rasterio.open(path) as src:
+        parts = list(src.subdatasets) if not src.count else []
+    for part in parts or [path]:
+        _raster(part)
 
 
 def _json(path: Path) -> None:
@@ -261,6 +291,7 @@ _CHECKS: dict[str, Callable[[Path], None]] = {
     ".htm": _html,
     ".2dm": _mesh2dm,
     ".prj": _text,
+    ".qlr": _xml,
     ".npz": _npz,
 }
 
