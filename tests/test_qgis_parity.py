@@ -250,6 +250,23 @@ def test_two_surveys_by_priority_alike_everywhere(tmp_path):
     assert len(built) == 3 or QGIS_PROCESS is None
 
 
+def assert_same_figures(ours, theirs, where: str = "dem") -> None:
+    """Equal report figures, floats to 1e-12 relative (a fit's last bits may differ
+    between numpy versions), everything else exactly."""
+    if isinstance(ours, dict) and isinstance(theirs, dict):
+        assert set(ours) == set(theirs), where
+        for key in ours:
+            assert_same_figures(ours[key], theirs[key], f"{where}.{key}")
+    elif isinstance(ours, list) and isinstance(theirs, list):
+        assert len(ours) == len(theirs), where
+        for k, (a, b) in enumerate(zip(ours, theirs)):
+            assert_same_figures(a, b, f"{where}[{k}]")
+    elif isinstance(ours, float) and isinstance(theirs, float):
+        assert ours == pytest.approx(theirs, rel=1e-12, abs=0.0), where
+    else:
+        assert ours == theirs, where
+
+
 @needs_qgis
 @needs_cli
 def test_build_dem_of_a_compilation_alike_in_cli_and_plugin(tmp_path):
@@ -285,15 +302,19 @@ def test_build_dem_of_a_compilation_alike_in_cli_and_plugin(tmp_path):
     assert set(plugin_report) - _RUN_KEYS == set(cli_report) - _RUN_KEYS
     ours, theirs = plugin_report["dem"], cli_report["dem"]
     assert set(ours) == set(theirs)
-    assert {k: v for k, v in ours.items() if k not in ("outputs", "seconds", "write_seconds")} == {
-        k: v for k, v in theirs.items() if k not in ("outputs", "seconds", "write_seconds")
-    }
+    timing = ("outputs", "seconds", "write_seconds")
+    # The interpolation model is a least-squares fit: numpy 1.24 (QGIS) and the venv's
+    # numpy may sum in another order, a last-bit difference in its figures.
+    assert_same_figures(
+        {k: v for k, v in ours.items() if k not in timing},
+        {k: v for k, v in theirs.items() if k not in timing},
+    )
     assert ours["outputs"] == [str(plugin_dem), f"{plugin_dem}.aux.xml"]
     assert theirs["outputs"] == [str(cli_dem), f"{cli_dem}.aux.xml"]
     a, b = read_dem(plugin_dem), read_dem(cli_dem)
     for key in ("count", "size", "geotransform", "metadata", "names", "units", "tables"):
         assert a[key] == b[key], key
-    assert a["count"] == 4 and [row[1] for row in a["tables"][3]] == [f"{s}:old", f"{s}:new"]
+    assert a["count"] == 5 and [row[1] for row in a["tables"][4]] == [f"{s}:old", f"{s}:new"]
     assert_same_cells(a, b)
 
 

@@ -407,7 +407,8 @@ def test_cancel_between_stages_leaves_no_output(run, tmp_path):
                 self.cancel()
 
     out = tmp_path / "tin.gpkg"
-    with pytest.raises(QgsProcessingException, match="cancelled before stage z"):
+    # the engine polls the cancel itself (issue 13); between stages it is caught before z
+    with pytest.raises(QgsProcessingException, match="cancelled (during the engine|before stage z)"):
         run(harbour_parameters(OUTPUT_TRIANGLES=str(out)), CancelAtEngine())
     assert list(tmp_path.iterdir()) == []
 
@@ -870,7 +871,7 @@ def test_triangle_attributes_are_the_gpkg_writers():
 # --- TIN to DEM and Contours / depth areas, on the TIN the plugin built ----------------------
 
 GRID_CELL = 5.0
-DEM_BANDS = ("elevation", "uncertainty", "flag", "contributor")
+DEM_BANDS = ("elevation", "uncertainty", "flag", "interpolation_uncertainty", "contributor")
 
 
 def gpkg_table(path: Path, table: str) -> str:
@@ -918,6 +919,9 @@ def read_dem(path: Path) -> dict:
         "size": (ds.RasterXSize, ds.RasterYSize),
         "geotransform": ds.GetGeoTransform(),
         "epsg": ds.GetSpatialRef().GetAuthorityCode(None) if ds.GetSpatialRef() else None,
+        "wkt": ds.GetSpatialRef().ExportToWkt(["FORMAT=WKT2_2019"]) if ds.GetSpatialRef() else None,
+        "layout": ds.GetMetadataItem("LAYOUT", "IMAGE_STRUCTURE"),
+        "overviews": [b.GetOverviewCount() for b in bands],
         "metadata": ds.GetMetadata(),
         "structure": ds.GetMetadata("IMAGE_STRUCTURE"),
         "nodata": [b.GetNoDataValue() for b in bands],
@@ -982,30 +986,33 @@ def test_tin_to_dem_geotiff(harbour_tin):
     assert results["OUTPUT_DEM"] == str(path)
     dem = read_dem(path)
     # the build's vertices layer names each vertex's input: a contributor band
-    assert dem["count"] == 4 and dem["types"] == ["Float32"] * 4
+    assert dem["count"] == 5 and dem["types"] == ["Float32"] * 5
     assert dem["epsg"] == "32618"
     x0, cell, _, y_top, _, neg = dem["geotransform"]
     assert (cell, neg) == (GRID_CELL, -GRID_CELL)
     assert x0 % GRID_CELL == 0 and y_top % GRID_CELL == 0  # the TIN's extent, snapped
     assert dem["size"] == (results["NX"], results["NY"])
     assert all(np.isnan(v) for v in dem["nodata"])
-    assert dem["names"] == list(DEM_BANDS) and dem["units"] == ["metre", "metre", "", ""]
-    assert dem["blocks"] == [[256, 256]] * 4
+    assert dem["names"] == list(DEM_BANDS)
+    assert dem["units"] == ["metre", "metre", "", "metre", ""]
+    assert dem["blocks"] == [[512, 512]] * 5 and dem["layout"] == "COG"
     assert dem["structure"]["COMPRESSION"] == "DEFLATE"
     meta = dem["metadata"]
     assert meta["Z_POSITIVE"] == "up" and meta["VERTICAL_UNITS"] == "metre"
     assert meta["AREA_OR_POINT"] == "Area" and "VERTICAL_DATUM" in meta
     assert "S-44 order 1a" in meta["UNCERTAINTY"]
-    elevation, uncertainty, flag, contributor = dem["arrays"]
+    elevation, uncertainty, flag, interpolation, contributor = dem["arrays"]
     valid = ~np.isnan(elevation)
     assert valid.sum() == results["VALID_CELLS"] > 0
-    assert (np.isnan(uncertainty) == ~valid).all() and (np.isnan(flag) == ~valid).all()
+    assessed = valid & (flag != 3)
+    assert (np.isnan(uncertainty) == ~assessed).all() and (np.isnan(flag) == ~valid).all()
+    assert (np.isnan(interpolation) == ~assessed).all()
     names = json.loads(meta["CONTRIBUTORS"])
     assert names == json.loads(build["REPORT"])["contributors"]
     assert (np.isnan(contributor) == ~valid).all()
     assert names[int(np.bincount(contributor[valid].astype(int)).argmax())].endswith(":soundings")
-    assert dem["tables"][3] == [(str(k), name) for k, name in enumerate(names)]
-    assert set(np.unique(flag[valid])) == {1.0, 2.0}
+    assert dem["tables"][4] == [(str(k), name) for k, name in enumerate(names)]
+    assert set(np.unique(flag[valid])) <= {1.0, 2.0, 3.0}
     assert (flag == 1).sum() == results["MEASURED_ADJACENT_CELLS"]
     assert -12.5 < np.nanmin(elevation) and np.nanmax(elevation) <= 0.0  # the harbour's water
     # the build's own DEM (OUTPUT_DEM + CELL_SIZE of tin_refine:buildtin) is this one
@@ -1034,8 +1041,9 @@ def test_tin_to_dem_equals_cli_grid(harbour_tin, tmp_path):
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     ours, cli = read_dem(mine), read_dem(theirs)
-    for key in ("count", "size", "geotransform", "epsg", "metadata", "nodata", "types", "blocks",
-                "names", "units", "tables"):  # fmt: skip
+    assert ours["layout"] == "COG"
+    for key in ("count", "size", "geotransform", "epsg", "wkt", "metadata", "nodata", "types",
+                "blocks", "names", "units", "overviews", "tables"):  # fmt: skip
         if key == "nodata":
             assert all(np.isnan(ours[key])) and all(np.isnan(cli[key]))
         else:
@@ -1043,9 +1051,9 @@ def test_tin_to_dem_equals_cli_grid(harbour_tin, tmp_path):
     assert ours["structure"] == cli["structure"]
     assert_same_cells(ours, cli)
     # the build's vertices name their input: both write its contributor band and table
-    assert ours["names"][3] == "contributor" and ours["tables"][3], ours["tables"]
+    assert ours["names"][4] == "contributor" and ours["tables"][4], ours["tables"]
     contributors = json.loads(ours["metadata"]["CONTRIBUTORS"])
-    assert [row[1] for row in ours["tables"][3]] == contributors
+    assert [row[1] for row in ours["tables"][4]] == contributors
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
 
@@ -1060,10 +1068,10 @@ def test_a_dem_replaced_without_contributors_loses_the_old_table(harbour_tin, tm
     table = tmp_path / "dem.tif.aux.xml"
     run = {"CELL_SIZE": GRID_CELL, "OUTPUT_DEM": str(path)}
     first = processing.run("tin_refine:tintodem", {**tin_inputs(tin), **run})
-    assert table.exists() and read_dem(path)["count"] == 4
+    assert table.exists() and read_dem(path)["count"] == 5
     assert json.loads(first["GRID"])["outputs"] == [str(path), str(table)]
     again = processing.run("tin_refine:tintodem", {**tin_inputs(tin, vertices=False), **run})
-    assert not table.exists() and read_dem(path)["count"] == 3
+    assert not table.exists() and read_dem(path)["count"] == 4
     assert json.loads(again["GRID"])["outputs"] == [str(path)]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dem.tif"]
 
@@ -1092,13 +1100,16 @@ def test_tin_to_dem_without_vertices_extent_and_template(harbour_tin, tmp_path):
         {**tin_inputs(tin, vertices=False), "CELL_SIZE": GRID_CELL, "OUTPUT_DEM": str(bare)},
         feedback=feedback,
     )
-    assert any("no vertex counts as a sounding" in i for i in feedback.infos)
+    assert any("no vertex is known as a sounding" in i for i in feedback.infos)
     dem = read_dem(bare)
-    # the surface is the same; without sources no cell is measured-adjacent
+    # the surface is the same; without sources no cell is measured-adjacent, and every
+    # vertex stands for a sounding: uncertainty wherever the flag is 2, none where 3
     np.testing.assert_array_equal(dem["arrays"][0], full["arrays"][0])
     flag = dem["arrays"][2]
-    assert set(np.unique(flag[~np.isnan(flag)])) == {2.0}
-    np.testing.assert_array_equal(np.isnan(dem["arrays"][1]), np.isnan(full["arrays"][1]))
+    assert 2.0 in set(np.unique(flag[~np.isnan(flag)])) <= {2.0, 3.0}
+    assert np.isfinite(dem["arrays"][1][flag == 2]).all()
+    assert np.isnan(dem["arrays"][1][flag == 3]).all()
+    assert np.array_equal(np.isnan(dem["arrays"][0]), np.isnan(flag))
 
     # an extent: the grid starts at its corner, the cells are the full grid's
     x0, _, _, y_top, _, _ = full["geotransform"]

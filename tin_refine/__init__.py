@@ -12,8 +12,11 @@ from __future__ import annotations
 from ._core import __version__
 from .api import conforming_delaunay, delaunay, release_memory
 from .errors import (
+    Cancelled,
+    ConformityError,
     InputError,
     SteinerBudgetError,
+    TimeLimitError,
     TinRefineError,
     ValidationError,
 )
@@ -22,8 +25,11 @@ from .quality import quality
 from .validation import ValidationReport, validate
 
 __all__ = [
+    "Cancelled",
+    "ConformityError",
     "InputError",
     "SteinerBudgetError",
+    "TimeLimitError",
     "Tin",
     "TinRefineError",
     "ValidationError",

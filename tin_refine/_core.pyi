@@ -1,3 +1,4 @@
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -9,6 +10,8 @@ def conforming_delaunay(
     segments: np.ndarray,
     method: str = "etcm",
     max_steiner: int | None = None,
+    timeout: float | None = None,
+    cancel: Callable[[], object] | None = None,
 ) -> dict[str, Any]: ...
 def release_memory() -> int: ...
 def validate(
@@ -20,6 +23,7 @@ def validate(
     duplicate_of: np.ndarray,
 ) -> dict[str, Any]: ...
 def merge_close(xy: np.ndarray, tol: float) -> np.ndarray: ...
+def crowded(xy: np.ndarray, tol: float) -> np.ndarray: ...
 def nearest_within(ref_xy: np.ndarray, query_xy: np.ndarray, tol: float) -> np.ndarray: ...
 def triangle_regions(triangles: np.ndarray, barrier_edges: np.ndarray) -> np.ndarray: ...
 def interpolate(
@@ -29,6 +33,10 @@ def interpolate(
     queries: np.ndarray,
     outside: str = "nan",
 ) -> tuple[np.ndarray, np.ndarray]: ...
+def delaunay_values(points: np.ndarray, z: np.ndarray, queries: np.ndarray) -> np.ndarray: ...
+def quality_summary(
+    vertices: np.ndarray, triangles: np.ndarray
+) -> tuple[int, float, float, float, float] | None: ...
 def grid_tin(
     vertices: np.ndarray,
     triangles: np.ndarray,
@@ -41,7 +49,9 @@ def grid_tin(
     ny: int,
     threads: int = 0,
     bands: list[str] = ...,
-    model: tuple[float, float, float, float] | None = None,
+    model: tuple[float, float, float, float, float] | None = None,
+    vertex_uncertainty: np.ndarray | None = None,
+    max_distance: float | None = None,
 ) -> dict[str, np.ndarray]: ...
 def gpkg_fill(
     path: str,

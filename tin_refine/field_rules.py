@@ -128,3 +128,33 @@ def line_z(
     z = apply_sign(z, z_from, z_positive, where, hint)
     check_finite_z(z, fid, where)
     return z
+
+
+#: Field names that state a sounding's own vertical uncertainty (95 %, metres), compared
+#: case-insensitively: a generic name, total propagated uncertainty, S-57's SOUACC.
+UNCERTAINTY_NAMES = ("uncertainty", "tpu", "souacc")
+
+
+def uncertainty_field(fields: list[str]) -> str | None:
+    """The field of ``fields`` that states each sounding's uncertainty, or None."""
+    for wanted in UNCERTAINTY_NAMES:
+        for f in fields:
+            if f.lower() == wanted:
+                return f
+    return None
+
+
+def check_uncertainty(
+    values: np.ndarray, fid: np.ndarray, field: str, where: str, item: str = "feature"
+) -> np.ndarray:
+    """Stated uncertainties as float64, NaN where none is stated (null); a negative or
+    infinite one is a one-line :class:`SurveyError` naming the feature."""
+    u = np.asarray(values, dtype=np.float64)
+    bad = np.isinf(u) | (u < 0)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise SurveyError(
+            f"{where}: {item} {int(fid[k])}: {field} = {float(u[k])!r} is no uncertainty "
+            "(a finite number of metres >= 0, or empty)"
+        )
+    return u

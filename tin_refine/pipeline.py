@@ -20,16 +20,17 @@ pipeline inside QGIS's Python.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from . import api, coast_closure, kernels
-from .errors import InputError, SurveyError, TinRefineError
+from .errors import Cancelled, InputError, SurveyError
 from .quality import quality
 from .survey import LINE_KINDS, VERTEX_SOURCES, Lines, SurfaceTin, Survey
 from .validation import validate
@@ -53,10 +54,6 @@ _SOURCE_OF_KIND = {
 }
 
 Progress = Callable[[str, float], None]
-
-
-class Cancelled(TinRefineError):
-    """The caller's ``cancel`` callback asked the build to stop between stages."""
 
 
 @dataclass(frozen=True)
@@ -83,6 +80,21 @@ class BuildOptions:
             raise InputError(f"max edge must be > 0, got {self.max_edge}")
         if not np.isfinite(self.coast_z):
             raise InputError(f"coast z must be finite, got {self.coast_z}")
+
+
+def _in_background(fn: Callable[..., Any], *args: Any) -> Future:
+    """``fn(*args)`` on a daemon thread: a build stopped by a signal or an error exits at
+    once instead of waiting for it (a ThreadPoolExecutor joins its threads at exit)."""
+    future: Future = Future()
+
+    def run() -> None:
+        try:
+            future.set_result(fn(*args))
+        except BaseException as exc:  # noqa: BLE001 - handed to whoever waits for it
+            future.set_exception(exc)
+
+    threading.Thread(target=run, name="tin-refine line z", daemon=True).start()
+    return future
 
 
 @dataclass
@@ -118,6 +130,9 @@ class _Soundings:
     n_superseded: int = 0
     superseded_by_input: dict[str, int] | None = None
     coverage_notes: list[str] | None = None
+    #: Each kept sounding's stated 95 % uncertainty, NaN where its input states none;
+    #: None when no input states one.
+    uncertainty: np.ndarray | None = None
 
 
 @dataclass
@@ -146,7 +161,8 @@ def build_tin(
     """Conforming Delaunay TIN with Z of ``survey``, land removed.
 
     ``progress(stage, fraction)`` is called at the start and end of each stage;
-    ``cancel()`` is polled between stages and raises :class:`Cancelled` when true.
+    ``cancel()`` is polled between stages and during the engine, and raises
+    :class:`Cancelled` when true.
     """
     opts = options or BuildOptions()
     timings: dict[str, float] = {}
@@ -159,28 +175,32 @@ def build_tin(
     # Line vertices without Z take it from the soundings' own surface, which does not
     # depend on the conforming TIN: it is built on the second core while the engine runs
     # (both release the GIL), so the "z" timing is what is left of it after the engine.
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        line_z = pool.submit(_line_vertex_z, snd, lines)
-        tin = stage.run("engine", lambda: _triangulate(survey, points, lines, opts))
-        valid = None
-        if opts.check:
-            valid = stage.run(
-                "check",
-                lambda: validate(tin, points, lines.segments, raise_on_error=True).is_valid,
-            )
-        z, source = stage.run("z", lambda: _vertex_z(tin, snd, lines, opts, line_z.result()))
-        contributor = _vertex_contributor(tin, snd, lines)
+    line_z = _in_background(_line_vertex_z, snd, lines)
+    tin = stage.run("engine", lambda: _triangulate(survey, points, lines, opts, cancel))
+    valid = None
+    if opts.check:
+        valid = stage.run(
+            "check",
+            lambda: validate(tin, points, lines.segments, raise_on_error=True).is_valid,
+        )
+    z, source = stage.run("z", lambda: _vertex_z(tin, snd, lines, opts, line_z.result()))
+    contributor = _vertex_contributor(tin, snd, lines)
     # The engine keeps its freed blocks for a next call, but here numpy and the writer come
     # next: held, they raised the peak of a 1e6-sounding build from 570 to 706 MB.
     api.release_memory()
     keep, domain, open_ends = stage.run(
         "domain", lambda: _domain(survey, tin, lines, len(snd.z), opts)
     )
-    surface = _compact(survey, tin, z, source, lines, keep, contributor)
+    surface = _compact(
+        survey, tin, z, source, lines, keep, contributor, _vertex_uncertainty(tin, snd)
+    )
     timings["total"] = time.perf_counter() - total_start
 
-    # The surface keeps only vertices of water triangles: the soundings it lost are outside.
+    # The surface keeps only vertices of water triangles: the soundings it lost are outside,
+    # and so are Steiner points the engine put on a line that lies wholly on land (one on
+    # the bundled sample): the count reported is the surface's, as in its vertex layer.
     soundings_kept = int(np.isin(surface.source, [_SOURCE["sounding"], _SOURCE["hazard"]]).sum())
+    steiner_kept = int((surface.source == _SOURCE["steiner"]).sum())
     if soundings_kept == 0 and len(snd.z):
         raise SurveyError(
             f"{_removed_by(survey, opts, domain)}: the domain keeps no sounding: all "
@@ -203,7 +223,8 @@ def build_tin(
         "line_vertices_snapped": lines.n_snapped,
         "zero_length_segments_dropped": lines.n_zero_length,
         "constraint_segments": len(lines.segments),
-        "steiner_added": int(tin.n_steiner),
+        "steiner_added": steiner_kept,
+        "steiner_outside_domain": int(tin.n_steiner) - steiner_kept,
         "crossing_vertices": int(tin.n_crossing_vertices),
         "vertices": surface.n_vertices,
         "triangles": surface.n_triangles,
@@ -272,11 +293,13 @@ def _merge_soundings(survey: Survey, opts: BuildOptions) -> _Soundings:
     z = np.concatenate([np.asarray(p.z, dtype=np.float64) for p in inputs])
     owner = np.repeat(np.arange(len(inputs)), counts)
     hazard = np.repeat([p.hazard for p in inputs], counts).astype(bool)
+    u = _stated_uncertainty(survey)
     n_read = len(z)
     superseded, by_input, coverage_notes = _superseded(survey, xy, owner, hazard)
     if superseded.any():
         keep = ~superseded
         xy, z, owner, hazard = xy[keep], z[keep], owner[keep], hazard[keep]
+        u = None if u is None else u[keep]
     n = len(z)
     # Only soundings with another within the tolerance can merge (kernels.crowded): the
     # leader clustering runs on those alone, which for survey data is a handful.
@@ -296,10 +319,15 @@ def _merge_soundings(survey: Survey, opts: BuildOptions) -> _Soundings:
     leaders = np.flatnonzero(cluster_of == np.arange(n))  # kept, in input order
     kept_z = z[leaders]
     slot = np.searchsorted(leaders, cluster_of)
+    kept_u = None if u is None else u[leaders]
     if opts.merge_rule == "mean":
         sums = np.bincount(slot, weights=z, minlength=len(leaders))
         members = np.bincount(slot, minlength=len(leaders))
         kept_z = sums / members
+        if u is not None:  # a mean of soundings is as uncertain as the worst stated one
+            worst = np.full(len(leaders), -np.inf)
+            np.maximum.at(worst, slot, np.where(np.isfinite(u), u, -np.inf))
+            kept_u = np.where(np.isfinite(worst), worst, np.nan)
     elif hazard.any():
         # With hazards leading, the rule's value is the cluster's extreme (or its first).
         if opts.merge_rule == "shoal":
@@ -310,6 +338,7 @@ def _merge_soundings(survey: Survey, opts: BuildOptions) -> _Soundings:
             first = np.full(len(leaders), n, dtype=np.int64)
             np.minimum.at(first, slot, np.arange(n))
             kept_z = z[first]
+            kept_u = None if u is None else u[first]
     source = np.full(len(leaders), _SOURCE["sounding"], np.uint8)
     if hazard.any():
         # A merge never makes a hazard deeper: its cluster keeps at least its least depth.
@@ -331,6 +360,7 @@ def _merge_soundings(survey: Survey, opts: BuildOptions) -> _Soundings:
         int(superseded.sum()),
         by_input,
         coverage_notes,
+        kept_u,
     )
 
 
@@ -379,6 +409,17 @@ def _superseded(
     for k in np.unique(owner[dropped]):
         by_input[inputs[int(k)].source] = int((owner[dropped] == k).sum())
     return dropped, by_input, notes
+
+
+def _stated_uncertainty(survey: Survey) -> np.ndarray | None:
+    """Every sounding's stated uncertainty (NaN where its layer states none), or None."""
+    if all(p.uncertainty is None for p in survey.soundings):
+        return None
+    return np.concatenate([
+        np.full(len(p.z), np.nan) if p.uncertainty is None
+        else np.asarray(p.uncertainty, dtype=np.float64)
+        for p in survey.soundings
+    ])  # fmt: skip
 
 
 def _collect_lines(survey: Survey, snd: _Soundings, opts: BuildOptions) -> _Constraints:
@@ -517,10 +558,20 @@ def _close_coastlines(snd: _Soundings, lines: _Constraints, opts: BuildOptions) 
 # --- stage 2: the engine --------------------------------------------------------------------
 
 
-def _triangulate(survey: Survey, points: np.ndarray, lines: _Constraints, opts: BuildOptions):
+def _triangulate(
+    survey: Survey,
+    points: np.ndarray,
+    lines: _Constraints,
+    opts: BuildOptions,
+    cancel: Callable[[], bool] | None,
+):
     try:
         return api.conforming_delaunay(
-            points, lines.segments, method=opts.method, max_steiner=opts.max_steiner
+            points,
+            lines.segments,
+            method=opts.method,
+            max_steiner=opts.max_steiner,
+            cancel=cancel,
         )
     except InputError as exc:
         names = ", ".join(p.source for p in survey.soundings)
@@ -846,7 +897,20 @@ def _trim_long_hull_triangles(tin: Any, keep: np.ndarray, max_edge: float) -> np
 # --- output ---------------------------------------------------------------------------------
 
 
-def _compact(survey, tin, z, source, lines: _Constraints, keep, contributor) -> SurfaceTin:
+def _vertex_uncertainty(tin: Any, snd: _Soundings) -> np.ndarray | None:
+    """Per vertex of ``tin`` its stated uncertainty: the soundings' own (the engine keeps
+    the input points first, in order), NaN for line and Steiner vertices; None when no
+    input states one."""
+    if snd.uncertainty is None:
+        return None
+    out = np.full(tin.n_vertices, np.nan)
+    out[: len(snd.z)] = snd.uncertainty
+    return out
+
+
+def _compact(
+    survey, tin, z, source, lines: _Constraints, keep, contributor, uncertainty=None
+) -> SurfaceTin:
     """Keeps the water triangles and the vertices they use, renumbered in order."""
     triangles = tin.triangles[keep]
     used = np.zeros(tin.n_vertices, dtype=bool)
@@ -871,6 +935,7 @@ def _compact(survey, tin, z, source, lines: _Constraints, keep, contributor) -> 
         vertical_datum=survey.vertical_datum,
         contributor=contributor[used],
         contributors=contributors_of(survey),
+        uncertainty=None if uncertainty is None else uncertainty[used],
     )
 
 

@@ -33,7 +33,9 @@ class Points:
     points are charted hazards (rocks, wrecks, obstructions with their least depth), which
     a merge never makes deeper; ``priority``: in a compilation of several surveys, where a
     higher-priority survey's coverage reaches, lower-priority soundings are dropped;
-    ``contributor``: the name the outputs give this input (default: ``source``).
+    ``contributor``: the name the outputs give this input (default: ``source``);
+    ``uncertainty`` (N,) float64 each sounding's own 95 % vertical uncertainty in metres as
+    the input states it (NaN where it states none), or ``None`` when it states none.
     """
 
     xy: np.ndarray
@@ -45,6 +47,7 @@ class Points:
     hazard: bool = False
     priority: int = 0
     contributor: str | None = None
+    uncertainty: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.xy.shape[0])
@@ -140,7 +143,9 @@ class SurfaceTin:
     summary figures (``soundings_read``, ``soundings_merged``, ``steiner_added``, ...);
     ``contributor`` (K,) int32 index into ``contributors`` (the input each vertex came
     from: the sounding layer that won, the line a line vertex or Steiner point lies on),
-    None for a TIN read back without them.
+    None for a TIN read back without them; ``uncertainty`` (K,) float64 the 95 % vertical
+    uncertainty the input states for each vertex (NaN where none is stated: products then
+    use the IHO S-44 allowance), or ``None`` when no vertex has one.
     """
 
     vertices: np.ndarray
@@ -154,6 +159,7 @@ class SurfaceTin:
     report: dict = field(default_factory=dict, compare=False)
     contributor: np.ndarray | None = field(default=None, compare=False)
     contributors: tuple[str, ...] = ()
+    uncertainty: np.ndarray | None = field(default=None, compare=False)
 
     @property
     def depth(self) -> np.ndarray:

@@ -1,6 +1,7 @@
 """The ``tin-refine`` command line.
 
-Subcommands are verbs (``build``, ``batch``, ``grid``, ``info``, ``triangulate``). Data and ``--json``
+Subcommands are verbs (``build``, ``batch``, ``grid``, ``contours``, ``tan``, ``info``,
+``triangulate``). Data and ``--json``
 summaries go to stdout, logs to stderr. Exit codes: 0 ok, 1 failure, 2 usage, 130 SIGINT,
 143 SIGTERM. Every output follows :mod:`tin_refine.io.atomic`: checked before the work,
 locked against other runs, written to a temporary file beside the target, read back, and
@@ -12,11 +13,12 @@ interrupted command leaves none of its outputs. An existing output is replaced o
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
 from ..errors import TinRefineError
-from . import batch, build, contours, grid, info, signals, triangulate
+from . import batch, build, contours, grid, info, signals, tan, triangulate
 from .common import (
     IO_MODULES,
     CliError,
@@ -38,7 +40,7 @@ def parser() -> argparse.ArgumentParser:
         description="Conforming Delaunay TINs of underwater terrain (ETCM, exact predicates).",
     )
     sub = top.add_subparsers(dest="command", required=True)
-    for module in (build, batch, grid, contours, info, triangulate):
+    for module in (build, batch, grid, contours, tan, info, triangulate):
         module.add_parser(sub)
     return top
 
@@ -72,6 +74,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     return int(summary.get("exit_code", 0)) if isinstance(summary, dict) else 0
 
 
+_exit_silenced = False
+
+
+def _silence_native_exit() -> None:
+    """After a failed write, native libraries may still print at process exit (HDF5 says
+    "infinite loop closing library" for the objects GDAL's BAG driver left open when its
+    write failed): the failure is said in one line, so fd 2 goes to /dev/null once
+    Python's own exit handlers run (before the C library's, where HDF5 closes)."""
+    import atexit
+
+    global _exit_silenced
+    if _exit_silenced:
+        return
+    _exit_silenced = True
+
+    def silence() -> None:
+        try:
+            sys.stderr.flush()
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, 2)
+        except OSError:
+            pass
+
+    atexit.register(silence)
+
+
 def _failed(exc: BaseException, verbose: bool) -> int:
     """Prints the one line for ``exc`` (re-raises it with ``-v``); the exit code."""
     signum = signals.signal_of(exc)
@@ -81,6 +109,7 @@ def _failed(exc: BaseException, verbose: bool) -> int:
         return signals.EXIT_CODES[signum]
     if verbose:
         raise exc
+    _silence_native_exit()
     if isinstance(exc, ImportError) and (exc.name or "").split(".")[0] in IO_MODULES:
         message = missing_module_message(exc.name.split(".")[0])
         print(f"tin-refine: error: {message}", file=sys.stderr)

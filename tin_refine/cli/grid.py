@@ -45,13 +45,32 @@ def add_parser(sub: Any) -> None:
 
 
 def add_grid_options(p: argparse.ArgumentParser, cell_flag: str) -> None:
-    """Options shared by ``grid`` and ``build --dem``."""
+    """Options of ``grid``."""
     p.add_argument(cell_flag, dest="cell", metavar="SIZE", help="cell size in CRS units (metres)")
+    add_model_options(p)
+
+
+def add_model_options(p: Any) -> None:
+    """The uncertainty and metadata options shared by ``grid`` and ``build --dem``."""
     p.add_argument(
         "--s44-order",
         choices=S44_CHOICES,
         default="1a",
-        help="IHO S-44 order whose TVU is the uncertainty at a sounding (default: 1a)",
+        help="IHO S-44 order whose allowance stands in for a vertex's uncertainty where the "
+        "input states none (default: 1a)",
+    )
+    p.add_argument(
+        "--max-distance",
+        metavar="M",
+        help="cells farther than M metres from every sounding are flagged extrapolated, "
+        "without uncertainty (default: 3 median edges of the soundings' Delaunay TIN)",
+    )
+    p.add_argument(
+        "--metadata",
+        type=Path,
+        metavar="F.toml",
+        help="title, organisation, contact, licence, survey ids for BAG and S-102 "
+        "(see tin_refine.products.metadata)",
     )
 
 
@@ -70,6 +89,18 @@ def parse_cell(text: Any) -> float:
 
     try:
         return check_cell_size(text, "--cell")
+    except InputError as exc:
+        raise CliError(str(exc)) from None
+
+
+def parse_distance(text: Any) -> float | None:
+    """``--max-distance``: a positive length, by the cell size's rule."""
+    from ..products.grid import check_cell_size
+
+    if text is None:
+        return None
+    try:
+        return check_cell_size(text, "--max-distance")
     except InputError as exc:
         raise CliError(str(exc)) from None
 
@@ -108,22 +139,45 @@ def grid_and_write(
     template: Path | None = None,
     bounds: tuple[float, ...] | None = None,
     order: str = "1a",
+    max_distance: float | None = None,
+    metadata: Path | None = None,
     overwrite: bool = False,
     inputs: list[Path] = (),
 ) -> dict[str, Any]:
     """Grid ``surface`` and write it; the summary figures of the grid."""
     from ..products.grid import UncertaintyModel, grid_surface
     from ..products.grid import summary as grid_summary
-    from ..products.rasters import write_grid
+    from ..products.metadata import ProductMetadata, read_metadata
+    from ..products.rasters import grid_format, s102_name_ok, write_grid
 
+    meta = read_metadata(metadata) if metadata is not None else ProductMetadata()
     started = time.perf_counter()
     grid = grid_surface(
-        surface, cell, bounds=bounds, template=template, model=UncertaintyModel(order=order)
+        surface,
+        cell,
+        bounds=bounds,
+        template=template,
+        model=UncertaintyModel(order=order, max_distance=max_distance),
     )
     gridded = time.perf_counter()
-    written = write_grid(grid, output, format=fmt, overwrite=overwrite, inputs=inputs)
+    written = write_grid(
+        grid, output, format=fmt, overwrite=overwrite, inputs=inputs, metadata=meta
+    )
+    notes = []
+    kind = grid_format(output, fmt)
+    if kind in ("bag", "s102") and meta.missing():
+        notes.append(
+            f"{output}: no {', '.join(meta.missing())} given (--metadata F.toml); a chart "
+            "office will ask for them"
+        )
+    if kind == "s102" and not s102_name_ok(output):
+        notes.append(
+            f"{output}: S-102 file names are 102, a 4-character producer code and up to 12 "
+            "characters of identifier, .h5 (e.g. 102US00COVEPT01.h5)"
+        )
     return {
         **grid_summary(grid),
+        "notes": notes,
         "outputs": [str(p) for p in written],
         "seconds": gridded - started,
         "write_seconds": time.perf_counter() - gridded,
@@ -144,6 +198,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if not args.tin.exists():
         raise CliError(f"{args.tin}: no such file")
     inputs = [args.tin] + ([args.template] if args.template else [])
+    if args.metadata is not None and not args.metadata.is_file():
+        raise CliError(f"{args.metadata}: no such metadata file")
     _, files = raster_outputs(args.output, args.format)
     reserve_outputs(args, inputs, files)
     started = time.perf_counter()
@@ -159,10 +215,14 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         template=args.template,
         bounds=bounds,
         order=args.s44_order,
+        max_distance=parse_distance(args.max_distance),
+        metadata=args.metadata,
         overwrite=args.overwrite,
         inputs=inputs,
     )
     log.progress("grid", 1.0)
+    for note in figures["notes"]:  # what a chart office will ask for, said, not only in JSON
+        log.warning(note)
     return {
         "input": str(args.tin),
         "grid": figures,
@@ -184,6 +244,7 @@ def add_dem_options(p: argparse.ArgumentParser) -> None:
         help="also grid the TIN into OUT (.tif, .bag, .h5 = S-102, .nc; see tin-refine grid)",
     )
     g.add_argument("--cell", metavar="SIZE", help="cell size of --dem in metres (required)")
+    add_model_options(g)
 
 
 def check_dem(args: argparse.Namespace, inputs: list[Path]) -> None:
@@ -195,6 +256,9 @@ def check_dem(args: argparse.Namespace, inputs: list[Path]) -> None:
     if args.cell is None:
         raise CliError("--dem needs --cell")
     parse_cell(args.cell)
+    parse_distance(args.max_distance)
+    if args.metadata is not None and not args.metadata.is_file():
+        raise CliError(f"{args.metadata}: no such metadata file")
 
 
 def dem_outputs(args: argparse.Namespace) -> list[Path]:
@@ -240,5 +304,12 @@ def write_dem(surface, args: argparse.Namespace, inputs: list[Path]) -> dict[str
     if args.dem is None:
         return None
     return grid_and_write(
-        surface, args.dem, cell=parse_cell(args.cell), overwrite=args.overwrite, inputs=inputs
+        surface,
+        args.dem,
+        cell=parse_cell(args.cell),
+        order=args.s44_order,
+        max_distance=parse_distance(args.max_distance),
+        metadata=args.metadata,
+        overwrite=args.overwrite,
+        inputs=inputs,
     )

@@ -86,11 +86,18 @@ def read_points(
     Z comes from ``z_field`` when named; else from the layer's depth-like field when it has
     one (positive down by default); else from the geometry (``z_positive`` required).
     MultiPoints are split, every sounding keeping its feature id. Text files (``.xyz``,
-    ``.csv`` …) go to :func:`tin_refine.io.xyz.read_xyz`; S-57 cells default to ``SOUNDG``.
+    ``.csv`` …) go to :func:`tin_refine.io.xyz.read_xyz`, gridded surveys (``.bag``,
+    ``.tif``) to :func:`tin_refine.io.raster_points.read_raster_points`; S-57 cells
+    default to ``SOUNDG``.
     ``assume_crs`` is used when the file states no CRS (the file's own CRS wins).
     """
     _check_sign(z_positive)
     path, layer_name = layers.parse_spec(spec)
+    from .raster_points import is_raster, read_raster_points
+
+    if is_raster(path):
+        return read_raster_points(path, z_field=z_field, z_positive=z_positive,
+                                  vertical_datum=vertical_datum, assume_crs=assume_crs)  # fmt: skip
     if layers.is_text(path):
         from . import xyz
 
@@ -131,7 +138,27 @@ def read_points(
         source=where,
         crs=layer.crs,
         vertical_datum=vertical_datum or stated.get("vertical_datum") or _chart_datum(layer),
+        uncertainty=_stated_uncertainty(path, name, fields, layer.fid, index, where),
     )
+
+
+def _stated_uncertainty(
+    path: Path, name: str, fields: list[str], fid: np.ndarray, index: np.ndarray, where: str
+) -> np.ndarray | None:
+    """Each sounding's own 95 % uncertainty from the layer's ``uncertainty``/``tpu``/
+    ``souacc`` field (:data:`~tin_refine.field_rules.UNCERTAINTY_NAMES`), or None."""
+    from ..field_rules import check_uncertainty, uncertainty_field
+
+    field = uncertainty_field(fields)
+    if field is None:
+        return None
+    import pyogrio
+
+    _, _, _, data = pyogrio.raw.read(
+        str(path), layer=name, columns=[field], read_geometry=False, **layers.open_options(path)
+    )
+    values = np.asarray(data[0], dtype=np.float64)
+    return check_uncertainty(values[index], fid[index], field, where)
 
 
 def read_lines(

@@ -9,18 +9,84 @@ static ALLOCATOR: large_blocks::LargeBlockAlloc = large_blocks::LargeBlockAlloc;
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyTimeoutError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::sync::Mutex;
+use std::time::Duration;
 use tin_engine::grid::GridSpec;
 use tin_engine::interp::Outside;
-use tin_engine::{Conformed, Method, Options};
+use tin_engine::{Conformed, Control, Error, Method, Options};
 
-struct EngineError(tin_engine::Error);
+struct EngineError(Error);
 
+/// Bad input is a `ValueError`; an input the engine could not embed a `RuntimeError`
+/// whose text starts with "not conforming: " (`tin_refine.ConformityError` on the Python
+/// side); a time limit a `TimeoutError`.
 impl From<EngineError> for PyErr {
     fn from(err: EngineError) -> PyErr {
-        PyValueError::new_err(err.0.to_string())
+        let text = err.0.to_string();
+        match err.0 {
+            Error::NotConforming { .. } | Error::NodingUnresolved { .. } => {
+                PyRuntimeError::new_err(format!("not conforming: {text}"))
+            }
+            Error::TimedOut { .. } => PyTimeoutError::new_err(text),
+            Error::Cancelled => PyKeyboardInterrupt::new_err(text),
+            _ => PyValueError::new_err(text),
+        }
+    }
+}
+
+/// Runs `job` with the GIL released, handing it a `Control` that stops it within a few
+/// milliseconds of work when the interpreter has a signal to handle (Ctrl-C, or a
+/// handler the caller installed) or `timeout` seconds have passed. The exception the
+/// signal handler raised (KeyboardInterrupt, SystemExit, ...) is the call's error.
+///
+/// Signals are only handled on the main thread; elsewhere (a QGIS worker) the check
+/// costs nothing and never stops the call. `cancel`, when given, is called at the same
+/// points on any thread; the exception it raises stops the call and is its error.
+fn interruptible<T: Send>(
+    py: Python<'_>,
+    timeout: Option<f64>,
+    cancel: Option<Py<PyAny>>,
+    job: impl FnOnce(&Control) -> Result<T, Error> + Send,
+) -> PyResult<T> {
+    let limit = match timeout {
+        None => None,
+        Some(t) if t.is_finite() && t >= 0.0 => Some(Duration::from_secs_f64(t)),
+        Some(t) => {
+            return Err(PyValueError::new_err(format!(
+                "timeout must be finite and >= 0, got {t}"
+            )))
+        }
+    };
+    let raised: Mutex<Option<PyErr>> = Mutex::new(None);
+    let result = py.detach(|| {
+        let cancel = || {
+            Python::attach(|py| {
+                let polled = py.check_signals().and_then(|()| match &cancel {
+                    Some(callback) => callback.bind(py).call0().map(drop),
+                    None => Ok(()),
+                });
+                match polled {
+                    Ok(()) => false,
+                    Err(err) => {
+                        *raised.lock().unwrap_or_else(|e| e.into_inner()) = Some(err);
+                        true
+                    }
+                }
+            })
+        };
+        let control = Control::none().with_timeout(limit).with_cancel(&cancel);
+        job(&control)
+    });
+    match result {
+        Ok(value) => Ok(value),
+        Err(Error::Cancelled) => {
+            let raised = raised.into_inner().unwrap_or_else(|e| e.into_inner());
+            Err(raised.unwrap_or_else(|| EngineError(Error::Cancelled).into()))
+        }
+        Err(err) => Err(EngineError(err).into()),
     }
 }
 
@@ -103,6 +169,7 @@ fn conformed_to_dict<'py>(py: Python<'py>, mut out: Conformed) -> PyResult<Bound
                 b.piece.a,
                 b.piece.b,
                 b.pieces_left,
+                b.work,
             ),
         )?;
     }
@@ -115,10 +182,10 @@ fn stats_to_dict<'py>(py: Python<'py>, out: &Conformed) -> PyResult<Bound<'py, P
     let d = PyDict::new(py);
     d.set_item("duplicates_merged", s.duplicates_merged)?;
     d.set_item("crossings_noded", s.crossings_noded)?;
-    d.set_item("noding_unresolved", s.noding_unresolved)?;
     d.set_item("zero_length_dropped", s.zero_length_dropped)?;
     d.set_item("duplicate_segments_dropped", s.duplicate_segments_dropped)?;
     d.set_item("flips", s.flips)?;
+    d.set_item("steiner_budget", s.steiner_budget)?;
     d.set_item("steiner_points", r.steiner_points)?;
     d.set_item("pieces_processed", r.pieces_processed)?;
     d.set_item("segments_requeued", r.segments_requeued)?;
@@ -126,27 +193,34 @@ fn stats_to_dict<'py>(py: Python<'py>, out: &Conformed) -> PyResult<Bound<'py, P
     d.set_item("overlap_cuts", r.overlap_cuts)?;
     d.set_item("guarantee_misses", r.guarantee_misses)?;
     d.set_item("fallback_midpoints", r.fallback_midpoints)?;
-    d.set_item("unsplittable_pieces", r.unsplittable_pieces)?;
+    d.set_item("embedded_by_path", r.embedded_by_path)?;
+    d.set_item("unembedded_pieces", r.unembedded_pieces)?;
     let t = &s.timings;
     let timings = PyDict::new(py);
     timings.set_item("check_and_merge", t.check_and_merge)?;
     timings.set_item("noding", t.noding)?;
     timings.set_item("delaunay", t.delaunay)?;
     timings.set_item("refine", t.refine)?;
+    timings.set_item("check", t.check)?;
     timings.set_item("output", t.output)?;
     d.set_item("timings", timings)?;
     Ok(d)
 }
 
-/// conforming_delaunay(points, segments, method, max_steiner) -> dict
+/// conforming_delaunay(points, segments, method, max_steiner, timeout, cancel) -> dict
+///
+/// Interrupted within a few milliseconds by a signal (see `interruptible`); `timeout` in
+/// seconds raises TimeoutError.
 #[pyfunction]
-#[pyo3(signature = (points, segments, method="etcm", max_steiner=None))]
+#[pyo3(signature = (points, segments, method="etcm", max_steiner=None, timeout=None, cancel=None))]
 fn conforming_delaunay<'py>(
     py: Python<'py>,
     points: PyReadonlyArray2<'py, f64>,
     segments: PyReadonlyArray2<'py, i64>,
     method: &str,
     max_steiner: Option<usize>,
+    timeout: Option<f64>,
+    cancel: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     // Borrow the numpy buffers as rows: a million points would otherwise be copied once
     // more just to cross the boundary.
@@ -156,9 +230,9 @@ fn conforming_delaunay<'py>(
         method: parse_method(method)?,
         max_steiner,
     };
-    let out = py
-        .detach(|| tin_engine::conforming_delaunay(pts, segs, &options))
-        .map_err(EngineError)?;
+    let out = interruptible(py, timeout, cancel, |control| {
+        tin_engine::conforming_delaunay_with(pts, segs, &options, control)
+    })?;
     conformed_to_dict(py, out)
 }
 
@@ -440,36 +514,80 @@ fn quality_summary<'py>(
 }
 
 /// The bands `grid_tin` may return, besides `values`.
-const GRID_BANDS: [&str; 4] = ["triangle", "measured_distance", "uncertainty", "flag"];
+const GRID_BANDS: [&str; 5] = [
+    "triangle",
+    "measured_distance",
+    "uncertainty",
+    "interpolation_uncertainty",
+    "flag",
+];
 
-/// `Outputs` from band names and the optional uncertainty model `(a, b, alpha, beta)`.
-fn grid_outputs(
+/// The uncertainty model `(nugget, scale, exponent, coverage, max_distance)` of
+/// `tin_engine::grid` (see its module notes).
+type GridModel = (f64, f64, f64, f64, f64);
+
+/// `Outputs` from band names, the optional model and per-vertex uncertainties.
+fn grid_outputs<'a>(
     bands: &[String],
-    model: Option<(f64, f64, f64, f64)>,
-) -> PyResult<tin_engine::grid::Outputs> {
-    let mut outputs = tin_engine::grid::Outputs::default();
+    model: Option<GridModel>,
+    vertex: Option<&'a [f64]>,
+    max_distance: Option<f64>,
+) -> PyResult<tin_engine::grid::Outputs<'a>> {
+    let mut outputs = tin_engine::grid::Outputs {
+        max_distance,
+        ..Default::default()
+    };
+    if let Some(d) = max_distance {
+        if d < 0.0 || d.is_nan() {
+            return Err(PyValueError::new_err(format!(
+                "max_distance must be >= 0, got {d}"
+            )));
+        }
+    }
     for band in bands {
         match band.as_str() {
             "values" => {}
             "triangle" => outputs.triangle = true,
             "measured_distance" => outputs.measured_distance = true,
             "flag" => outputs.flag = true,
-            "uncertainty" => {
-                let Some((a, b, alpha, beta)) = model else {
+            "uncertainty" | "interpolation_uncertainty" => {
+                let (Some((nugget, scale, exponent, coverage, reach)), Some(vertex)) =
+                    (model, vertex)
+                else {
                     return Err(PyValueError::new_err(
-                        "the uncertainty band needs a model (a, b, alpha, beta)",
+                        "the uncertainty bands need a model (nugget, scale, exponent, coverage, \
+                         max_distance) and vertex_uncertainty",
                     ));
                 };
-                if ![a, b, alpha, beta]
-                    .iter()
-                    .all(|v| v.is_finite() && *v >= 0.0)
+                let structure = tin_engine::grid::Structure {
+                    nugget,
+                    scale,
+                    exponent,
+                };
+                if !structure.is_valid()
+                    || !coverage.is_finite()
+                    || coverage < 0.0
+                    || reach < 0.0
+                    || reach.is_nan()
                 {
                     return Err(PyValueError::new_err(format!(
-                        "the uncertainty model needs finite values >= 0, got {:?}",
-                        (a, b, alpha, beta)
+                        "the uncertainty model needs finite nugget, scale, coverage >= 0, an \
+                         exponent in (0, 2) or (2, 4) and max_distance >= 0, got {:?}",
+                        (nugget, scale, exponent, coverage, reach)
                     )));
                 }
-                outputs.uncertainty = Some(tin_engine::grid::Uncertainty { a, b, alpha, beta });
+                if let Some(bad) = vertex.iter().position(|u| !(u.is_finite() && *u >= 0.0)) {
+                    return Err(PyValueError::new_err(format!(
+                        "vertex_uncertainty[{bad}] = {} is not a finite value >= 0",
+                        vertex[bad]
+                    )));
+                }
+                outputs.uncertainty = Some(tin_engine::grid::Uncertainty {
+                    structure,
+                    coverage,
+                    max_distance: reach,
+                    vertex,
+                });
             }
             other => {
                 return Err(PyValueError::new_err(format!(
@@ -482,13 +600,16 @@ fn grid_outputs(
 }
 
 /// grid_tin(vertices, triangles, z, measured, x0, y_top, cell, nx, ny, threads, bands,
-/// model) -> dict of (ny, nx) arrays: values float32 and the bands asked for (default
-/// triangle int32 (-1 outside), measured_distance float32; also uncertainty float32 with
-/// model = (a, b, alpha, beta), flag uint8), all from one pass.
+/// model, vertex_uncertainty, max_distance) -> dict of (ny, nx) arrays: values float32
+/// and the bands asked for (default triangle int32 (-1 outside), measured_distance
+/// float32; also uncertainty and interpolation_uncertainty float32 with model = (nugget,
+/// scale, exponent, coverage, max_distance) and vertex_uncertainty, flag uint8), all from
+/// one pass.
 #[pyfunction]
 #[pyo3(signature = (
     vertices, triangles, z, measured, x0, y_top, cell, nx, ny, threads=0,
     bands=vec!["triangle".to_owned(), "measured_distance".to_owned()], model=None,
+    vertex_uncertainty=None, max_distance=None,
 ))]
 #[allow(clippy::too_many_arguments)]
 fn grid_tin<'py>(
@@ -504,9 +625,18 @@ fn grid_tin<'py>(
     ny: usize,
     threads: usize,
     bands: Vec<String>,
-    model: Option<(f64, f64, f64, f64)>,
+    model: Option<GridModel>,
+    vertex_uncertainty: Option<PyReadonlyArray1<'py, f64>>,
+    max_distance: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let outputs = grid_outputs(&bands, model)?;
+    let own = match &vertex_uncertainty {
+        Some(u) => Some(
+            u.as_slice()
+                .map_err(|_| PyValueError::new_err("vertex_uncertainty must be C-contiguous"))?,
+        ),
+        None => None,
+    };
+    let outputs = grid_outputs(&bands, model, own, max_distance)?;
     let verts = borrow_rows::<2, f64>(&vertices)?;
     let tris = to_u32_rows::<3>(&triangles, "triangles")?;
     let zs = z
@@ -515,9 +645,11 @@ fn grid_tin<'py>(
     let flags = measured
         .as_slice()
         .map_err(|_| PyValueError::new_err("measured must be C-contiguous"))?;
-    if zs.len() != verts.len() || flags.len() != verts.len() {
+    let own_len = own.map_or(verts.len(), <[f64]>::len);
+    if zs.len() != verts.len() || flags.len() != verts.len() || own_len != verts.len() {
         return Err(PyValueError::new_err(format!(
-            "z and measured need {} values, one per vertex, got {} and {}",
+            "z, measured and vertex_uncertainty need {} values, one per vertex, got {}, {} \
+             and {own_len}",
             verts.len(),
             zs.len(),
             flags.len()
@@ -570,6 +702,12 @@ fn grid_tin<'py>(
     }
     if outputs.uncertainty.is_some() {
         band(&d, "uncertainty", shape, raster.uncertainty)?;
+        band(
+            &d,
+            "interpolation_uncertainty",
+            shape,
+            raster.interpolation_uncertainty,
+        )?;
     }
     if outputs.flag {
         band(&d, "flag", shape, raster.flag)?;
