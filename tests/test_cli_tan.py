@@ -136,8 +136,10 @@ def test_vehicle_map_and_class_raster(harbour, tan_run):
     grid_out = out / "vehicle_cli.nc"
     tin, _, _ = harbour
     assert main(["grid", str(tin), "-o", str(grid_out), "--cell", "5", "-q"]) == 0
-    with rasterio.open(out / "vehicle.nc") as a, rasterio.open(grid_out) as b:
-        np.testing.assert_array_equal(a.read(1), b.read(1))  # the grid writer's file
+    # the grid writer's file: several variables, the elevation is z
+    with rasterio.open(f"NETCDF:{out / 'vehicle.nc'}:z") as a, \
+            rasterio.open(f"NETCDF:{grid_out}:z") as b:  # fmt: skip
+        np.testing.assert_array_equal(a.read(1), b.read(1))
     assert (out / "vehicle_std.nc").exists()
     with rasterio.open(out / "classes.tif") as src, rasterio.open(out / "tan.tif") as tan:
         codes = src.read(1)

@@ -352,7 +352,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "sensor": fix_options.sensor.describe(),
         "sensor_resolution_m": fix_options.sensor.resolution(),
         "thresholds": fix_options.thresholds.describe(),
-        "uncertainty_model": grid.model.describe(),
+        "uncertainty_model": grid.describe_uncertainty(),
     }
     if results:
         summary.update(drift_m_per_km=track_options.drift,

@@ -115,13 +115,15 @@ def write_suitability(
     path = check_suffix(path, VEHICLE_SUFFIXES, "the suitability raster")
     classes = tan.bands["suitability"]
     if path.suffix.lower() == ".nc":
+        from ..metadata import ProductMetadata
         from ..rasters import _nc_grid
 
         meaning = "TAN suitability: 0 none, 1 poor, 2 fair, 3 good; " + (
             tan.options.thresholds.describe()
         )
+        band = ("z", classes, {"long_name": "TAN suitability class", "comment": meaning})
         with atomic_path(path, overwrite=overwrite) as tmp:
-            _nc_grid(tan.grid, classes, tmp, "TAN suitability class", meaning)
+            _nc_grid(tan.grid, [band], tmp, "TAN suitability class", ProductMetadata())
         return path
     import rasterio
     from rasterio.transform import Affine
