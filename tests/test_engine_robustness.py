@@ -235,6 +235,17 @@ def test_a_signal_stops_a_running_call_within_a_second(stage: str, signum: int) 
     assert elapsed < 1.5, f"stopped {elapsed:.2f} s after the signal"
 
 
+def test_a_near_concurrent_star_of_190_rays_ends_with_a_budget_stop_not_a_loop() -> None:
+    # 190 segments through nearly the same point at random angles, rotated: 18 000
+    # crossings a few nanometres apart, no shared apex. ETCM's fan searches cross ever
+    # more fan points here (the work budget counts them), and two pieces could each hold
+    # the other's end "between" theirs (cut at one, then the other, forever): the call
+    # never returned before. Triangle fails on it ("topological inconsistency").
+    points, segments = fuzz_families.make("concurrent_star", 2, 400, "rotate")
+    with pytest.raises(tin_refine.SteinerBudgetError, match=r"work budget .* segment \d+"):
+        tin_refine.conforming_delaunay(points, segments, timeout=120.0)
+
+
 @pytest.mark.skipif(not (SHARED / "cdt_debug2.npz").exists(), reason="../shared peer inputs absent")
 def test_the_default_budget_grows_for_an_input_that_needs_it() -> None:
     # CDT's regression input: 10 000 points, 10 000 segments, no crossings; ETCM needs about

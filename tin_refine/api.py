@@ -132,7 +132,7 @@ def conforming_delaunay(
     if "budget_exceeded" in out:
         budget, segment, a, b, left, work = out["budget_exceeded"]
         spent = (
-            f"work budget ({tin.stats['flips']} flips) spent before the Steiner budget of "
+            "work budget (edge flips and search steps) spent before the Steiner budget of "
             f"{budget} points"
             if work
             else f"Steiner budget of {budget} points spent"

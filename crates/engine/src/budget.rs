@@ -11,10 +11,13 @@
 //! (segments a hair apart over a long stretch, which need about length / gap points) in
 //! seconds, with the budget error naming where, instead of running for hours.
 //!
-//! The work budget bounds the flips: 32 per point of the Steiner budget. ETCM makes a
-//! handful per point. A thousand per point is a band of nearly collinear constraints,
-//! where every new point's cavity spans the band and time grows with the square of the
-//! points; the work budget ends it before the point budget would.
+//! The work budget bounds the flips and the triangles the fan searches enter: 32 per
+//! point of the Steiner budget. ETCM does a handful per point. A thousand per point is a
+//! band of nearly collinear constraints, where every new point's cavity spans the band
+//! and time grows with the square of the points, or a star of many rays through nearby
+//! but distinct crossings (no shared apex, so no shared shells: about 1/angle points per
+//! pair of neighbouring rays and doubling of the radius); the work budget ends them in
+//! seconds, long before the point budget would.
 
 use crate::buckets::BucketGrid;
 use crate::noding::distance2_to_segment;
@@ -37,7 +40,8 @@ pub fn grown(items: usize, need: f64) -> usize {
     (wanted.min(ceiling(items) as f64) as usize).max(floor(items))
 }
 
-/// Edge flips refinement may make with a Steiner budget of `points`.
+/// Work (edge flips, and triangles entered by the fan searches) refinement may do with a
+/// Steiner budget of `points`.
 pub fn work(points: usize) -> u64 {
     32 * points as u64 + 1_000_000
 }

@@ -359,7 +359,7 @@ impl<'t, 'c> Refiner<'t, 'c> {
                 return Ok(());
             }
         };
-        let mut work = self.tri.inserter.flips >= self.max_flips;
+        let mut work = self.tri.inserter.flips + self.reach_search.work >= self.max_flips;
         if (self.stats.steiner_points >= self.max_steiner || work) && self.grow_budget() {
             work = false;
         }
@@ -735,11 +735,17 @@ impl<'t, 'c> Refiner<'t, 'c> {
     /// search walks the triangles meeting the current disc from `from` outwards and
     /// shrinks the disc as vertices are found; every triangle meeting the final disc is
     /// reached through edges that meet it.
+    ///
+    /// The fan's own points do not shrink the disc, so around an apex with many rays the
+    /// search can cross thousands of them; after `REACH_SEARCH_LIMIT` triangles it gives
+    /// up and returns `floor`, a reach known to be free (any smaller disc of the nested
+    /// family is free too), and the caller cuts by bisection instead.
     fn fan_free_reach(&self, probe: &Probe, cap: f64, floor: f64, search: &mut ReachSearch) -> f64 {
         let Probe { from, dir, skip } = *probe;
         let m = &self.tri.mesh;
         let mut reach = cap;
         let ReachSearch {
+            work,
             seen,
             epoch,
             stack,
@@ -801,6 +807,7 @@ impl<'t, 'c> Refiner<'t, 'c> {
         }
         // Each triangle entered later brings one new corner, the one across the edge it
         // was entered by; it is checked on entry.
+        let mut entered = 0usize;
         while let Some(t) = stack.pop() {
             let centre = scale(dir, 0.5 * reach);
             for e in 3 * t..3 * t + 3 {
@@ -815,6 +822,11 @@ impl<'t, 'c> Refiner<'t, 'c> {
                     continue;
                 }
                 seen[u as usize] = epoch;
+                entered += 1;
+                *work += 1;
+                if entered > REACH_SEARCH_LIMIT {
+                    return floor;
+                }
                 let w = m.origin(prev_halfedge(f));
                 if w != GHOST {
                     reach = reach.min(past(w));
@@ -1066,17 +1078,26 @@ impl<'t, 'c> Refiner<'t, 'c> {
         self.tri.inserter.give_back_removed(removed);
     }
 
-    /// Whether vertex `w` lies strictly between the ends of `piece` along it, and within
-    /// δ of its unit.
+    /// Whether vertex `w` lies strictly between the ends of `piece` along its unit, and
+    /// within δ of the unit.
+    ///
+    /// Along the unit's direction, not the piece's: a piece a few ρ long between vertices
+    /// up to δ off the line points almost anywhere, and two such pieces could each hold
+    /// the other's end "between" theirs (cut at one, then at the other, forever). Along
+    /// one direction per unit, every split strictly shrinks the piece's interval.
     fn within(&self, piece: Piece, w: u32) -> bool {
         let (pa, pb, pw) = (self.point(piece.a), self.point(piece.b), self.point(w));
-        let d = sub(pb, pa);
-        let s = dot(sub(pw, pa), d);
         let [u0, u1] = self.unit_ends[piece.segment as usize];
         let (p0, p1) = (self.point(u0), self.point(u1));
         let e = sub(p1, p0);
+        let (s, end) = (dot(sub(pw, pa), e), dot(sub(pb, pa), e));
+        let between = if end > 0.0 {
+            s > 0.0 && s < end
+        } else {
+            s < 0.0 && s > end
+        };
         let off = (e[0] * (pw[1] - p0[1]) - e[1] * (pw[0] - p0[0])).abs() / dot(e, e).sqrt();
-        s > 0.0 && s < dot(d, d) && off <= self.chain_tolerance
+        between && off <= self.chain_tolerance
     }
 
     fn finish_or_push(&mut self, a: u32, b: u32, segment: u32) {
@@ -1184,6 +1205,9 @@ struct Probe {
 /// a search on clustered data).
 #[derive(Debug, Default)]
 struct ReachSearch {
+    /// Triangles entered by all searches so far: work, counted with the flips against
+    /// the work budget.
+    work: u64,
     fan: u32,
     hint: u32,
     seen: Vec<u32>,
@@ -1338,6 +1362,9 @@ const CUT_MARGIN: f64 = 1.0 / 16.0;
 
 /// Vertices `Refiner::path_near_unit` may reach before it gives up.
 const PATH_SEARCH_LIMIT: usize = 4096;
+
+/// Triangles one `fan_free_reach` search may enter before it settles for its floor.
+const REACH_SEARCH_LIMIT: usize = 256;
 
 /// Least share of the endpoint circle's reach a snapped cut keeps.
 const PROGRESS_SHARE: f64 = 0.25;
