@@ -387,6 +387,9 @@ fn check_embedded(
 /// Whether the edges `(_, x, y)` connect `a` to `b` (breadth first over adjacency lists
 /// made by one sort: a unit cut into a hundred thousand pieces is checked in linear time).
 fn connects(edges: &[(u32, u32, u32)], a: u32, b: u32) -> bool {
+    if edges.len() <= SMALL_PATH {
+        return connects_small(edges, a, b);
+    }
     let mut half: Vec<(u32, u32)> = Vec::with_capacity(2 * edges.len());
     for &(_, u, w) in edges {
         half.push((u, w));
@@ -410,6 +413,40 @@ fn connects(edges: &[(u32, u32, u32)], a: u32, b: u32) -> bool {
             }
             if reached.insert(y) {
                 queue.push(y);
+            }
+        }
+    }
+    false
+}
+
+/// Units cut into at most this many edges (nearly all) are checked without allocating.
+const SMALL_PATH: usize = 32;
+
+/// `connects` for a few edges: grows the set reached from `a` by scans of the list.
+fn connects_small(edges: &[(u32, u32, u32)], a: u32, b: u32) -> bool {
+    let mut reached = [EMPTY; SMALL_PATH + 1];
+    reached[0] = a;
+    let mut n = 1;
+    let mut used = [false; SMALL_PATH];
+    let mut grew = true;
+    while grew {
+        grew = false;
+        for (k, &(_, u, w)) in edges.iter().enumerate() {
+            if used[k] {
+                continue;
+            }
+            let (has_u, has_w) = (reached[..n].contains(&u), reached[..n].contains(&w));
+            if has_u || has_w {
+                let new = if has_u { w } else { u };
+                if new == b {
+                    return true;
+                }
+                used[k] = true;
+                if !reached[..n].contains(&new) {
+                    reached[n] = new;
+                    n += 1;
+                }
+                grew = true;
             }
         }
     }
@@ -504,6 +541,43 @@ pub fn delaunay_values(
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// `connects` by a plain search over the whole list, for comparison.
+    fn connects_reference(edges: &[(u32, u32, u32)], a: u32, b: u32) -> bool {
+        let mut reached = vec![a];
+        loop {
+            let before = reached.len();
+            for &(_, u, w) in edges {
+                for (x, y) in [(u, w), (w, u)] {
+                    if reached.contains(&x) && !reached.contains(&y) {
+                        reached.push(y);
+                    }
+                }
+            }
+            if reached.contains(&b) {
+                return true;
+            }
+            if reached.len() == before {
+                return false;
+            }
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn small_and_large_connects_agree_with_a_plain_search(
+            edges in proptest::collection::vec((0u32..12, 0u32..12), 0..40),
+            a in 0u32..12,
+            b in 0u32..12,
+        ) {
+            prop_assume!(a != b);
+            let edges: Vec<(u32, u32, u32)> = edges.into_iter().map(|(u, w)| (0, u, w)).collect();
+            prop_assert_eq!(connects(&edges, a, b), connects_reference(&edges, a, b));
+            if edges.len() <= SMALL_PATH {
+                prop_assert_eq!(connects_small(&edges, a, b), connects_reference(&edges, a, b));
+            }
+        }
+    }
 
     /// The definition: the plain triangulation, then the grid interpolation on it.
     fn reference(points: &[[f64; 2]], z: &[f64], queries: &[[f64; 2]]) -> Vec<f64> {
