@@ -143,7 +143,9 @@ coords = st.one_of(lattice, st.floats(-3, 3, allow_nan=False))
 point_arrays = st.lists(st.tuples(coords, coords), max_size=60).map(
     lambda p: np.array(p, dtype=np.float64).reshape(-1, 2)
 )
-tolerances = st.one_of(st.just(0.0), st.just(0.25), st.just(0.5), st.floats(0, 2))
+tolerances = st.one_of(
+    st.just(0.0), st.just(0.25), st.just(0.5), st.floats(kernels.TOLERANCE_MIN, 2)
+)
 
 
 # --- merge_close -----------------------------------------------------------------------------
@@ -167,6 +169,17 @@ def test_merge_close_random_utm_against_brute_force() -> None:
     xy = np.round(rng.uniform(0, 2, (1500, 2)), 2) + [512_345.0, 5_012_345.0]
     for tol in (0.0, 0.01, 0.015, 0.05):
         np.testing.assert_array_equal(kernels.merge_close(xy, tol), brute_merge(xy, tol))
+
+
+def test_a_tolerance_whose_square_underflows_is_refused() -> None:
+    # Found by hypothesis: tol 1.4e-163 and points 1.1e-162 apart; squared, both are 0.
+    xy = np.array([[0.0, 0.0], [1.1e-162, 0.0]])
+    for call in (kernels.merge_close, kernels.crowded):
+        with pytest.raises(InputError, match="tol must be 0 or at least"):
+            call(xy, 1.4e-163)
+    with pytest.raises(InputError, match="tol must be 0 or at least"):
+        kernels.nearest_within(xy, xy, 1.4e-163)
+    assert kernels.merge_close(xy, kernels.TOLERANCE_MIN).tolist() == [0, 1]
 
 
 def test_merge_close_edge_cases() -> None:

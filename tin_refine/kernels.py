@@ -102,6 +102,10 @@ def _triangles(a: Any, n_vertices: int | None = None) -> np.ndarray:
     return tris
 
 
+#: The smallest nonzero tolerance (2^-500): its square is still a normal double.
+TOLERANCE_MIN = 2.0**-500
+
+
 def _tolerance(tol: Any) -> float:
     try:
         value = float(tol)
@@ -109,6 +113,10 @@ def _tolerance(tol: Any) -> float:
         raise InputError(f"tol must be a number, got {tol!r}") from None
     if not (math.isfinite(value) and value >= 0.0):
         raise InputError(f"tol must be finite and >= 0, got {tol!r}")
+    # Distances are compared squared: below this a tolerance's square underflows, and
+    # "within tol" would stop meaning anything.
+    if 0.0 < value < TOLERANCE_MIN:
+        raise InputError(f"tol must be 0 or at least {TOLERANCE_MIN:g}, got {tol!r}")
     return value
 
 
