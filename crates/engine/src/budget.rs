@@ -11,7 +11,7 @@
 //! (segments a hair apart over a long stretch, which need about length / gap points) in
 //! seconds, with the budget error naming where, instead of running for hours.
 //!
-//! The work budget bounds the flips and the triangles the fan searches enter: 32 per
+//! The work budget bounds the flips and the steps of the fan and path searches: 32 per
 //! point of the Steiner budget. ETCM does a handful per point. A thousand per point is a
 //! band of nearly collinear constraints, where every new point's cavity spans the band
 //! and time grows with the square of the points, or a star of many rays through nearby

@@ -23,7 +23,7 @@
 use crate::budget;
 use crate::control::{Control, Poll, Stop};
 use crate::finished::FinishedEdges;
-use crate::hash::FastSet;
+use crate::hash::{FastMap, FastSet};
 use crate::insert::{locate, Location};
 use crate::mesh::{next_halfedge, prev_halfedge, Mesh, EMPTY, GHOST};
 use crate::noding::{magnitude, Units};
@@ -103,6 +103,8 @@ pub struct Refiner<'t, 'c> {
     max_steiner: usize,
     /// The inserter's flip count at which refinement stops (the work budget).
     max_flips: u64,
+    /// Vertices reached by `embed_by_path`'s searches: work, like the flips.
+    path_work: u64,
     /// See `Settings::grow_for`; taken when the budget grows.
     grow_for: Option<usize>,
     precision: Precision,
@@ -270,6 +272,7 @@ impl<'t, 'c> Refiner<'t, 'c> {
             method,
             max_steiner,
             max_flips: flips_so_far.saturating_add(budget::work(max_steiner)),
+            path_work: 0,
             grow_for,
             precision,
             control,
@@ -359,7 +362,9 @@ impl<'t, 'c> Refiner<'t, 'c> {
                 return Ok(());
             }
         };
-        let mut work = self.tri.inserter.flips + self.reach_search.work >= self.max_flips;
+        // A path search's step (a hash look-up) costs about an eighth of a flip.
+        let mut work =
+            self.tri.inserter.flips + self.reach_search.work + self.path_work / 8 >= self.max_flips;
         if (self.stats.steiner_points >= self.max_steiner || work) && self.grow_budget() {
             work = false;
         }
@@ -925,7 +930,9 @@ impl<'t, 'c> Refiner<'t, 'c> {
     /// segment.
     fn embed_by_path(&mut self, piece: Piece) {
         let Piece { a, b, segment } = piece;
-        match self.path_near_unit(piece) {
+        let (found, reached) = self.path_near_unit(piece);
+        self.path_work += reached as u64;
+        match found {
             Some(path) => {
                 self.stats.embedded_by_path += 1;
                 for pair in path.windows(2) {
@@ -940,8 +947,8 @@ impl<'t, 'c> Refiner<'t, 'c> {
     }
 
     /// The path of `embed_by_path`, if one is found among the first `PATH_SEARCH_LIMIT`
-    /// vertices reached.
-    fn path_near_unit(&self, piece: Piece) -> Option<Vec<u32>> {
+    /// vertices reached, and how many were reached (work, for the work budget).
+    fn path_near_unit(&self, piece: Piece) -> (Option<Vec<u32>>, usize) {
         let m = &self.tri.mesh;
         let [u0, u1] = self.unit_ends[piece.segment as usize];
         let (p0, p1) = (m.point(u0), m.point(u1));
@@ -961,32 +968,34 @@ impl<'t, 'c> Refiner<'t, 'c> {
             let s = along(x);
             off <= tolerance && s >= lo && s <= hi
         };
-        let mut previous: Vec<(u32, u32)> = vec![(piece.a, EMPTY)];
+        // Breadth first; `parent` of each vertex reached (a map: a cluster can hold
+        // thousands of vertices within δ of the unit).
+        let mut queue: Vec<u32> = vec![piece.a];
+        let mut parent: FastMap<u32, u32> = FastMap::default();
+        parent.insert(piece.a, EMPTY);
         let mut head = 0;
-        while head < previous.len() && previous.len() < PATH_SEARCH_LIMIT {
-            let (x, _) = previous[head];
+        while head < queue.len() && queue.len() < PATH_SEARCH_LIMIT {
+            let x = queue[head];
             head += 1;
             for e in m.outgoing(x) {
                 let y = m.dest(e);
-                if previous.iter().any(|&(v, _)| v == y) || !(y == piece.b || near(y)) {
+                if parent.contains_key(&y) || !(y == piece.b || near(y)) {
                     continue;
                 }
-                previous.push((y, x));
+                parent.insert(y, x);
+                queue.push(y);
                 if y == piece.b {
                     let mut path = vec![y];
                     let mut at = x;
                     while at != EMPTY {
                         path.push(at);
-                        at = previous
-                            .iter()
-                            .find(|&&(v, _)| v == at)
-                            .map_or(EMPTY, |p| p.1);
+                        at = parent[&at];
                     }
-                    return Some(path);
+                    return (Some(path), queue.len());
                 }
             }
         }
-        None
+        (None, queue.len())
     }
 
     /// Inserts a point on the piece at distance `t` from `end` along `dir`, pulled towards
