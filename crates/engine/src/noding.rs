@@ -1539,8 +1539,8 @@ mod test {
                 .iter()
                 .map(|&(i, j, _, kx, ky)| {
                     [
-                        (i as u32 * 7 + kx as u32) % n,
-                        (j as u32 * 3 + ky as u32) % n,
+                        (i as u32).wrapping_mul(7).wrapping_add(kx as u32) % n,
+                        (j as u32).wrapping_mul(3).wrapping_add(ky as u32) % n,
                     ]
                 })
                 .collect();
