@@ -179,7 +179,9 @@ def test_a_tolerance_whose_square_underflows_is_refused() -> None:
             call(xy, 1.4e-163)
     with pytest.raises(InputError, match="tol must be 0 or at least"):
         kernels.nearest_within(xy, xy, 1.4e-163)
-    assert kernels.merge_close(xy, kernels.TOLERANCE_MIN).tolist() == [0, 1]
+    assert kernels.merge_close(xy, kernels.TOLERANCE_MIN).tolist() == [0, 0]
+    apart = np.array([[0.0, 0.0], [4 * kernels.TOLERANCE_MIN, 0.0]])
+    assert kernels.merge_close(apart, kernels.TOLERANCE_MIN).tolist() == [0, 1]
 
 
 def test_merge_close_edge_cases() -> None:
