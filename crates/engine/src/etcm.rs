@@ -31,6 +31,7 @@ use crate::order::hilbert_keys;
 use crate::precision::Precision;
 use crate::predicates::{incircle, orient2d};
 use crate::triangulate::Triangulation;
+use crate::vector::{add, distance, dot, scale, sub};
 
 /// How pieces that are not yet edges are cut.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -1511,32 +1512,6 @@ fn circumcentre_from_origin(p: [f64; 2], q: [f64; 2]) -> [f64; 2] {
     let d = 2.0 * (p[0] * q[1] - p[1] * q[0]);
     let (pp, qq) = (dot(p, p), dot(q, q));
     [(q[1] * pp - p[1] * qq) / d, (p[0] * qq - q[0] * pp) / d]
-}
-
-#[inline]
-fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
-    [a[0] - b[0], a[1] - b[1]]
-}
-
-#[inline]
-fn add(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
-    [a[0] + b[0], a[1] + b[1]]
-}
-
-#[inline]
-fn scale(a: [f64; 2], s: f64) -> [f64; 2] {
-    [a[0] * s, a[1] * s]
-}
-
-#[inline]
-fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
-    a[0] * b[0] + a[1] * b[1]
-}
-
-#[inline]
-fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
-    let d = sub(a, b);
-    dot(d, d).sqrt()
 }
 
 #[cfg(test)]

@@ -28,6 +28,7 @@ pub mod regions;
 mod test_meshes;
 pub mod triangulate;
 pub mod validate;
+mod vector;
 
 pub use conform::{
     conforming_delaunay, conforming_delaunay_with, delaunay, Conformed, Options, Stats, Timings,

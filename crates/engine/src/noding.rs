@@ -35,6 +35,7 @@ use crate::hash::{FastMap, FastSet};
 use crate::mesh::EMPTY;
 use crate::precision::Precision;
 use crate::predicates::orient2d;
+use crate::vector::{add, distance, dot, scale, sub};
 
 /// Rounds of snapping and crossing before noding gives up.
 const MAX_ROUNDS: usize = 64;
@@ -1038,33 +1039,6 @@ impl SegmentGrid {
             }
         }
     }
-}
-
-#[inline]
-fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
-    [a[0] - b[0], a[1] - b[1]]
-}
-
-#[inline]
-fn add(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
-    [a[0] + b[0], a[1] + b[1]]
-}
-
-#[inline]
-fn scale(a: [f64; 2], s: f64) -> [f64; 2] {
-    [a[0] * s, a[1] * s]
-}
-
-#[inline]
-fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
-    a[0] * b[0] + a[1] * b[1]
-}
-
-#[inline]
-fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
-    // Not `hypot`: coordinates are within 2^150 (`input.rs`), so squares cannot overflow.
-    let d = sub(b, a);
-    dot(d, d).sqrt()
 }
 
 #[cfg(test)]
